@@ -1,0 +1,354 @@
+"""The one typed configuration: airframe, environment, law, references, phases, scenario, sim.
+
+Defaults are the paper's Tables I to IV and the project's documented assumptions (GUIDE
+section 3, ``docs/model.md``). A config is loaded from TOML (``--config FILE``) and
+overridden per key (``--set law.k_T=8``); every value is checked, and a bad one raises
+:class:`ConfigError` with a one-line message naming the key.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+import typing
+from dataclasses import dataclass, field, fields, is_dataclass, replace
+from pathlib import Path
+from typing import Any, Literal
+
+
+class ConfigError(ValueError):
+    """A configuration value or key that cannot be used; the message names the key."""
+
+
+@dataclass(frozen=True, slots=True)
+class Airframe:
+    """Airframe constants (Table I of the paper, plus the documented aerodynamic assumptions)."""
+
+    mass_kg: float = 3.0
+    wing_area_m2: float = 2.0
+    cl_max: float = 1.25
+    mu_roll: float = 0.02
+    cl0: float = 0.23
+    cl_alpha_per_rad: float = 5.61
+    post_stall_slope_per_rad: float = 2.0
+    cd0: float = 0.043
+    oswald_e: float = 0.9
+    span_m: float = 3.0
+    thrust_max_n: float = 15.0
+    tail_strike_pitch_rad: float = 0.26
+    jyy_kgm2: float = 0.35
+    cm0: float = 0.0135
+    cm_alpha_per_rad: float = -2.74
+    cm_q: float = -38.21
+    cm_delta_e_per_rad: float = -0.99
+    elevator_limit_rad: float = 0.35
+
+
+@dataclass(frozen=True, slots=True)
+class Environment:
+    """Air and gravity (Table I: rho and g), calm air by default."""
+
+    rho_kgpm3: float = 1.22
+    g_mps2: float = 9.81
+    headwind_mps: float = 0.0
+
+
+@dataclass(frozen=True, slots=True)
+class LawGains:
+    """Gains and saturation of the unified law (Table II)."""
+
+    sat_L: float = 0.9
+    sat_M: float = 1.0
+    k_T: float = 10.0
+    k_theta: float = 3.3
+    k_q: float = 2.0
+
+
+@dataclass(frozen=True, slots=True)
+class Estimate:
+    """How the law's own airframe model differs from the plant's truth (1.0 = matched)."""
+
+    mass_scale: float = 1.0
+    cd0_scale: float = 1.0
+    mu_scale: float = 1.0
+    cl0_offset: float = 0.0
+
+
+@dataclass(frozen=True, slots=True)
+class Reference:
+    """Reference trajectories: the paper's speed sets, filters, and the pitch profile.
+
+    ``pitch_profile = "schedule"`` shapes theta_d with the outer loop (altitude hold, glide
+    path, flare) through a second-order reference filter; ``"gaussian"`` is the paper's
+    theta_lim exp(-0.5 (V_d - c)^2 / d^2) with its printed constants (Tables III and IV).
+    """
+
+    v1_frac: float = 0.5
+    vr_frac: float = 1.1
+    vlof_frac: float = 1.15
+    v2_frac: float = 1.2
+    vref_frac: float = 1.3
+    vtd_frac: float = 1.1
+    speed_tau_s: float = 1.0
+    accel_max_mps2: float = 1.5
+    decel_max_mps2: float = 0.4
+    rollout_decel_mps2: float = 0.6
+    pitch_filter_omega_radps: float = 2.5
+    pitch_filter_zeta: float = 1.0
+    rotation_pitch_rad: float = 0.16
+    pitch_min_rad: float = -0.15
+    pitch_max_rad: float = 0.30
+    alpha_max_rad: float = 0.16
+    climb_rate_mps: float = 1.0
+    sink_rate_max_mps: float = 1.5
+    alt_gain_per_s: float = 0.6
+    climb_rate_gain_radpmps: float = 0.08
+    glide_angle_rad: float = 0.0873
+    flare_height_m: float = 1.2
+    flare_sink_mps: float = 0.15
+    pitch_profile: Literal["schedule", "gaussian"] = "schedule"
+    takeoff_theta_lim_rad: float = 0.22
+    takeoff_c: float = 2.0
+    takeoff_d: float = 15.0
+    landing_theta_lim_rad: float = -0.15
+    landing_c: float = 1.5
+    landing_d: float = 11.0
+
+
+@dataclass(frozen=True, slots=True)
+class Phases:
+    """Phase-machine thresholds, on measured airspeed, altitude and contact."""
+
+    taxi_exit_frac: float = 0.95
+    climb_capture_m: float = 1.0
+    stop_speed_mps: float = 0.05
+    derotate_pitch_rad: float = 0.01
+
+
+@dataclass(frozen=True, slots=True)
+class Scenario:
+    """What to fly: take-off, landing (Table IV start) or the whole mission."""
+
+    name: Literal["takeoff", "landing", "mission"] = "mission"
+    target_alt_m: float = 20.0
+    hold_time_s: float = 10.0
+    landing_alt_m: float = 50.0
+    landing_u_mps: float = 5.16
+    glide_intercept_m: float = 20.0
+    runway_after_touchdown_m: float = 150.0
+    max_time_s: float = 400.0
+
+
+@dataclass(frozen=True, slots=True)
+class Setpoint:
+    """How the law's (T, tau) becomes a PX4 setpoint (``docs/law.md``, "Reaching PX4").
+
+    PX4 takes no torque over MAVLink. tau reaches it as a body pitch-rate setpoint
+    ``q_sp = q + rate_time_constant_s * tau`` (its rate loop then gives dq/dt ~ tau), or as
+    an attitude setpoint ``theta_sp = theta + attitude_time_constant_s * (q_sp - 0)``.
+    """
+
+    mode: Literal["rates", "attitude"] = "rates"
+    rate_time_constant_s: float = 0.1
+    attitude_time_constant_s: float = 0.4
+    rate_hz: float = 50.0
+
+
+@dataclass(frozen=True, slots=True)
+class Sim:
+    """Time steps: the physics step is decoupled from the control period."""
+
+    physics_dt_s: float = 0.005
+    control_dt_s: float = 0.02
+
+
+@dataclass(frozen=True, slots=True)
+class Config:
+    """The whole configuration of a run."""
+
+    airframe: Airframe = field(default_factory=Airframe)
+    environment: Environment = field(default_factory=Environment)
+    law: LawGains = field(default_factory=LawGains)
+    estimate: Estimate = field(default_factory=Estimate)
+    reference: Reference = field(default_factory=Reference)
+    phases: Phases = field(default_factory=Phases)
+    scenario: Scenario = field(default_factory=Scenario)
+    setpoint: Setpoint = field(default_factory=Setpoint)
+    sim: Sim = field(default_factory=Sim)
+
+
+def paper_config(scenario: str = "mission") -> Config:
+    """The paper's own setup: Tables I to IV and its Gaussian pitch profile."""
+    base = Config()
+    return replace(
+        base,
+        reference=replace(base.reference, pitch_profile="gaussian"),
+        scenario=replace(base.scenario, name=scenario),
+    )
+
+
+# --- validation -------------------------------------------------------------------------
+
+_POSITIVE = {
+    "airframe": (
+        "mass_kg wing_area_m2 cl_max cl_alpha_per_rad oswald_e span_m thrust_max_n "
+        "tail_strike_pitch_rad jyy_kgm2 elevator_limit_rad"
+    ),
+    "environment": "rho_kgpm3 g_mps2",
+    "law": "sat_L sat_M k_T k_theta k_q",
+    "estimate": "mass_scale",
+    "reference": (
+        "v1_frac vr_frac vlof_frac v2_frac vref_frac vtd_frac speed_tau_s accel_max_mps2 "
+        "decel_max_mps2 rollout_decel_mps2 pitch_filter_omega_radps pitch_filter_zeta "
+        "alpha_max_rad climb_rate_mps sink_rate_max_mps alt_gain_per_s glide_angle_rad "
+        "flare_height_m flare_sink_mps takeoff_d landing_d"
+    ),
+    "phases": "taxi_exit_frac climb_capture_m stop_speed_mps",
+    "scenario": "target_alt_m landing_alt_m landing_u_mps runway_after_touchdown_m max_time_s",
+    "sim": "physics_dt_s control_dt_s",
+    "setpoint": "rate_time_constant_s attitude_time_constant_s rate_hz",
+}
+_NON_NEGATIVE = {
+    "airframe": "mu_roll cd0 post_stall_slope_per_rad",
+    "estimate": "cd0_scale mu_scale",
+    "reference": "climb_rate_gain_radpmps",
+    "scenario": "hold_time_s glide_intercept_m",
+}
+
+
+def validate(cfg: Config) -> Config:
+    """Check every value of ``cfg``; return it unchanged or raise :class:`ConfigError`."""
+    for section in fields(cfg):
+        sub = getattr(cfg, section.name)
+        for f in fields(sub):
+            value = getattr(sub, f.name)
+            if isinstance(value, float) and not math.isfinite(value):
+                raise ConfigError(f"{section.name}.{f.name}: must be finite, got {value}")
+    for table, rule, ok in (
+        (_POSITIVE, "must be > 0", lambda v: v > 0),
+        (_NON_NEGATIVE, "must be >= 0", lambda v: v >= 0),
+    ):
+        for section, names in table.items():
+            for name in names.split():
+                value = getattr(getattr(cfg, section), name)
+                if not ok(value):
+                    raise ConfigError(f"{section}.{name}: {rule}, got {value}")
+    law = cfg.law
+    if law.sat_M <= law.sat_L:
+        raise ConfigError(f"law.sat_M: must be > law.sat_L ({law.sat_L}), got {law.sat_M}")
+    af = cfg.airframe
+    if af.cl0 >= af.cl_max:
+        raise ConfigError(f"airframe.cl0: must be < airframe.cl_max ({af.cl_max}), got {af.cl0}")
+    if not 0 < cfg.phases.taxi_exit_frac <= 1:
+        raise ConfigError(
+            f"phases.taxi_exit_frac: must be in (0, 1], got {cfg.phases.taxi_exit_frac}"
+        )
+    if cfg.sim.physics_dt_s > cfg.sim.control_dt_s:
+        raise ConfigError(
+            f"sim.physics_dt_s: must be <= sim.control_dt_s ({cfg.sim.control_dt_s}), "
+            f"got {cfg.sim.physics_dt_s}"
+        )
+    ref = cfg.reference
+    speeds = (ref.v1_frac, ref.vr_frac, ref.vlof_frac, ref.v2_frac)
+    if list(speeds) != sorted(speeds):
+        raise ConfigError("reference.v1_frac..v2_frac: take-off speeds must not decrease")
+    if ref.vtd_frac > ref.vref_frac:
+        raise ConfigError(
+            f"reference.vtd_frac: must be <= reference.vref_frac ({ref.vref_frac}), "
+            f"got {ref.vtd_frac}"
+        )
+    return cfg
+
+
+# --- loading ----------------------------------------------------------------------------
+
+
+def _coerce(key: str, annotation: Any, value: Any) -> Any:
+    """Return ``value`` as the field's type, or raise ConfigError naming ``key``."""
+    if typing.get_origin(annotation) is Literal:
+        choices = typing.get_args(annotation)
+        if value not in choices:
+            raise ConfigError(f"{key}: must be one of {', '.join(map(str, choices))}, got {value!r}")
+        return value
+    if annotation is float:
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            raise ConfigError(f"{key}: must be a number, got {value!r}")
+        return float(value)
+    if annotation is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ConfigError(f"{key}: must be an integer, got {value!r}")
+        return value
+    if annotation is str:
+        if not isinstance(value, str):
+            raise ConfigError(f"{key}: must be a string, got {value!r}")
+        return value
+    raise ConfigError(f"{key}: unsupported field type")  # pragma: no cover
+
+
+def apply_overrides(cfg: Config, values: dict[str, Any], prefix: str = "") -> Config:
+    """Return ``cfg`` with nested ``values`` (as from TOML) applied and validated."""
+    hints = typing.get_type_hints(type(cfg))
+    changes: dict[str, Any] = {}
+    for key, value in values.items():
+        dotted = f"{prefix}{key}"
+        if key not in hints:
+            raise ConfigError(f"{dotted}: unknown key")
+        current = getattr(cfg, key)
+        if is_dataclass(current):
+            if not isinstance(value, dict):
+                raise ConfigError(f"{dotted}: must be a table of keys")
+            changes[key] = apply_overrides(current, value, f"{dotted}.")
+        else:
+            changes[key] = _coerce(dotted, hints[key], value)
+    out = replace(cfg, **changes)
+    return validate(out) if prefix == "" else out
+
+
+def parse_set(item: str) -> dict[str, Any]:
+    """Parse one ``--set section.key=value`` into a nested dict (value read as TOML)."""
+    if "=" not in item:
+        raise ConfigError(f"--set {item}: expected KEY=VALUE")
+    key, raw = item.split("=", 1)
+    key = key.strip()
+    if not key or any(not part for part in key.split(".")):
+        raise ConfigError(f"--set {item}: expected KEY=VALUE")
+    try:
+        value = tomllib.loads(f"v = {raw.strip()}")["v"]
+    except tomllib.TOMLDecodeError:
+        value = raw.strip()  # a bare word such as a scenario name
+    nested: dict[str, Any] = value
+    for part in reversed(key.split(".")):
+        nested = {part: nested}
+    return nested
+
+
+def load_config(
+    path: Path | None = None, sets: list[str] | tuple[str, ...] = (), base: Config | None = None
+) -> Config:
+    """Build a config from defaults (or ``base``), an optional TOML file and ``--set`` items."""
+    cfg = base or Config()
+    if path is not None:
+        try:
+            data = tomllib.loads(Path(path).read_text(encoding="utf-8"))
+        except OSError as exc:
+            raise ConfigError(f"{path}: cannot read config file ({exc.strerror})") from None
+        except tomllib.TOMLDecodeError as exc:
+            raise ConfigError(f"{path}: not valid TOML ({exc})") from None
+        cfg = apply_overrides(cfg, data)
+    for item in sets:
+        cfg = apply_overrides(cfg, parse_set(item))
+    return validate(cfg)
+
+
+def as_parameters(cfg: Config) -> dict[str, float | int]:
+    """Flatten the numeric config into ``section.key`` parameters (for ULog 'P' messages)."""
+    out: dict[str, float | int] = {}
+    for section in fields(cfg):
+        sub = getattr(cfg, section.name)
+        for f in fields(sub):
+            value = getattr(sub, f.name)
+            if isinstance(value, bool):
+                out[f"{section.name}.{f.name}"] = int(value)
+            elif isinstance(value, int | float):
+                out[f"{section.name}.{f.name}"] = value
+    return out

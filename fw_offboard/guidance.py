@@ -1,0 +1,94 @@
+"""The outer loop: shapes the pitch command theta_c so the unified law stays the inner loop.
+
+Altitude hold after climb-out, a glide path to a planned touchdown point, and a flare to a
+small sink rate (GUIDE section 5, item 6). The vertical path is a function of the distance
+along the runway, h_ref(x); a climb-rate command follows it and is turned into a pitch
+through the law's own lift model. Pure functions of state and plan.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from fw_offboard.airframe import trim_alpha_rad
+from fw_offboard.config import Airframe, Environment, Reference
+from fw_offboard.state import VehicleState
+
+
+@dataclass(frozen=True, slots=True)
+class GlidePath:
+    """A level segment, a straight glide and an exponential flare ending on the runway.
+
+    The flare is tangent to the glide at ``flare_start_x_m`` and reaches the runway at
+    ``touchdown_x_m`` with slope ``touchdown_slope`` (the design sink over the touchdown
+    speed).
+    """
+
+    start_alt_m: float
+    intercept_x_m: float
+    tan_glide: float
+    flare_start_x_m: float
+    flare_lambda_m: float
+    flare_offset_m: float
+    touchdown_x_m: float
+    touchdown_slope: float
+
+    def altitude_m(self, x_m: float) -> tuple[float, float]:
+        """h_ref(x) and dh_ref/dx."""
+        if x_m <= self.intercept_x_m:
+            return self.start_alt_m, 0.0
+        if x_m <= self.flare_start_x_m:
+            return self.start_alt_m - (x_m - self.intercept_x_m) * self.tan_glide, -self.tan_glide
+        if x_m <= self.touchdown_x_m:
+            amp = self.tan_glide * self.flare_lambda_m
+            e = math.exp(-(x_m - self.flare_start_x_m) / self.flare_lambda_m)
+            return amp * e - self.flare_offset_m, -self.tan_glide * e
+        return 0.0, -self.touchdown_slope
+
+
+def plan_glide_path(
+    x0_m: float, alt0_m: float, touchdown_speed_mps: float, ref: Reference, intercept_m: float
+) -> GlidePath:
+    """Plan the path from (x0, alt0): level for ``intercept_m``, glide, flare to the runway."""
+    tan_g = math.tan(ref.glide_angle_rad)
+    slope_td = min(ref.flare_sink_mps / touchdown_speed_mps, 0.9 * tan_g)
+    lam = ref.flare_height_m / (tan_g - slope_td)
+    flare_len = lam * math.log(tan_g / slope_td)
+    intercept = x0_m + intercept_m
+    flare_x = intercept + (alt0_m - ref.flare_height_m) / tan_g
+    return GlidePath(
+        start_alt_m=alt0_m,
+        intercept_x_m=intercept,
+        tan_glide=tan_g,
+        flare_start_x_m=flare_x,
+        flare_lambda_m=lam,
+        flare_offset_m=lam * slope_td,
+        touchdown_x_m=flare_x + flare_len,
+        touchdown_slope=slope_td,
+    )
+
+
+def climb_rate_command(
+    st: VehicleState, alt_ref_m: float, dalt_dx: float, ref: Reference
+) -> float:
+    """Climb-rate command: path feed-forward plus altitude feedback, within limits."""
+    cmd = st.ground_speed_mps * dalt_dx + ref.alt_gain_per_s * (alt_ref_m - st.alt_m)
+    return min(max(cmd, -ref.sink_rate_max_mps), ref.climb_rate_mps)
+
+
+def pitch_command(
+    st: VehicleState, climb_rate_cmd_mps: float, af: Airframe, env: Environment, ref: Reference
+) -> float:
+    """Pitch that flies the commanded climb rate: gamma_c + trim alpha + rate feedback.
+
+    Limited to the configured pitch range and to ``alpha_max_rad`` above the measured flight
+    path, which keeps the wing off the stall.
+    """
+    v = max(st.airspeed_mps, 1.0)
+    gamma_c = math.asin(min(max(climb_rate_cmd_mps / v, -0.5), 0.5))
+    alpha = trim_alpha_rad(v, af.mass_kg * env.g_mps2 * math.cos(gamma_c), af, env)
+    theta = gamma_c + alpha + ref.climb_rate_gain_radpmps * (climb_rate_cmd_mps - st.climb_rate_mps)
+    gamma = math.atan2(st.climb_rate_mps, max(st.ground_speed_mps, 1.0))
+    theta = min(theta, gamma + ref.alpha_max_rad)
+    return min(max(theta, ref.pitch_min_rad), ref.pitch_max_rad)

@@ -1,0 +1,122 @@
+"""The in-process link: the bundled plant stepped by the runner, with exact contact events."""
+
+from __future__ import annotations
+
+import math
+
+from fw_offboard.config import Config
+from fw_offboard.records import ContactEvent, EventRecord, PlantRecord
+from fw_offboard.state import Command, VehicleState
+from sim_plant.dynamics import Forces, PlantInputs, PlantState, advance, forces
+
+
+def initial_plant_state(cfg: Config) -> PlantState:
+    """At rest on the runway, or airborne at the paper's landing condition (Table IV)."""
+    sc = cfg.scenario
+    if sc.name == "landing":
+        return PlantState(0.0, sc.landing_alt_m, sc.landing_u_mps, 0.0, 0.0, 0.0, False)
+    return PlantState()
+
+
+def vehicle_state(
+    s: PlantState, f: Forces, timestamp_us: int, armed: bool = True, offboard: bool = True
+) -> VehicleState:
+    """The controller's (perfect) measurement of a plant state."""
+    return VehicleState(
+        timestamp_us=timestamp_us,
+        x_m=s.x_m,
+        alt_m=s.alt_m,
+        ground_speed_mps=f.ground_speed_mps,
+        climb_rate_mps=f.climb_rate_mps,
+        u_mps=s.u_mps,
+        w_mps=s.w_mps,
+        pitch_rad=s.pitch_rad,
+        q_radps=s.q_radps,
+        airspeed_mps=f.airspeed_mps,
+        alpha_rad=f.alpha_rad,
+        on_ground=s.on_ground,
+        armed=armed,
+        offboard=offboard,
+    )
+
+
+def plant_record(s: PlantState, f: Forces, thrust_n: float, timestamp_us: int) -> PlantRecord:
+    """The ``fw_plant_state`` record of a plant state and the inputs applied to it."""
+    return PlantRecord(
+        timestamp=timestamp_us,
+        x_m=s.x_m,
+        alt_m=s.alt_m,
+        u_mps=s.u_mps,
+        w_mps=s.w_mps,
+        pitch_rad=s.pitch_rad,
+        q_radps=s.q_radps,
+        airspeed_mps=f.airspeed_mps,
+        alpha_rad=f.alpha_rad,
+        on_ground=int(s.on_ground),
+        normal_force_n=f.normal_force_n,
+        friction_n=f.friction_n,
+        thrust_n=thrust_n,
+        pitch_accel_radps2=f.pitch_accel_radps2,
+    )
+
+
+class EmbeddedLink:
+    """The plant in the same process: ``send`` holds the command for one control period.
+
+    The control period is split into whole physics steps of at most ``sim.physics_dt_s``.
+    """
+
+    def __init__(self, cfg: Config, state: PlantState | None = None) -> None:
+        self.cfg = cfg
+        self.state = state or initial_plant_state(cfg)
+        self.time_us = 0
+        self.n_sub = max(1, math.ceil(cfg.sim.control_dt_s / cfg.sim.physics_dt_s - 1e-9))
+        self.dt_s = cfg.sim.control_dt_s / self.n_sub
+        self._inputs = PlantInputs()
+        self._thrust_n = 0.0
+        self._forces = forces(self.state, self._inputs, cfg.airframe, cfg.environment)
+        self._contacts: list[ContactEvent] = []
+        self._events: list[EventRecord] = []
+
+    def receive(self) -> VehicleState:
+        """The plant's state now, measured perfectly."""
+        return vehicle_state(self.state, self._forces, self.time_us)
+
+    def plant_record(self) -> PlantRecord:
+        """Truth now, with the inputs the plant applied over the last period."""
+        return plant_record(self.state, self._forces, self._thrust_n, self.time_us)
+
+    def send(self, command: Command) -> None:
+        """Apply ``command`` for one control period and advance the plant."""
+        self._inputs = PlantInputs(command.thrust_n, command.pitch_accel_radps2)
+        af, env = self.cfg.airframe, self.cfg.environment
+        for _ in range(self.n_sub):
+            t0 = self.time_us
+            r = advance(self.state, self._inputs, af, env, self.dt_s)
+            self.state, self._forces, self._thrust_n = r.state, r.forces, r.thrust_n
+            self.time_us = t0 + round(self.dt_s * 1e6)
+            for e in r.events:
+                ts = t0 + round(e.dt_s * 1e6)
+                self._contacts.append(
+                    ContactEvent(e.kind, ts, e.x_m, e.airspeed_mps, e.pitch_rad, e.sink_mps)
+                )
+                self._events.append(EventRecord(ts, "INFO", _describe(e.kind, e)))
+
+    def drain_contacts(self) -> list[ContactEvent]:
+        out, self._contacts = self._contacts, []
+        return out
+
+    def drain_events(self) -> list[EventRecord]:
+        out, self._events = self._events, []
+        return out
+
+    def close(self) -> None:
+        """Nothing to release."""
+
+
+def _describe(kind: str, e) -> str:
+    if kind == "touchdown":
+        return f"touchdown at x={e.x_m:.2f} m, sink {e.sink_mps:.3f} m/s, pitch {e.pitch_rad:.3f} rad"
+    if kind == "liftoff":
+        return f"lift-off at x={e.x_m:.2f} m, airspeed {e.airspeed_mps:.2f} m/s"
+    return f"stopped at x={e.x_m:.2f} m"

@@ -1,0 +1,99 @@
+"""Reference generators for the unified law: u_d and theta_d with analytic derivatives.
+
+Each is a small filter stepped with an explicit ``dt``; its outputs and their time
+derivatives are the filter's own states and state derivatives, so du_d/dt, q_d and
+dq_d/dt are exact for the reference the law is given (no finite differences).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True, slots=True)
+class SpeedSample:
+    """u_d, its derivative and second derivative."""
+
+    u_d_mps: float
+    u_d_dot_mps2: float
+    u_d_ddot_mps3: float
+
+
+class SpeedReference:
+    """First-order approach to a target speed with acceleration limits.
+
+    du_d/dt = clamp((V_target - u_d) / tau, -decel_max, accel_max): smooth enough to be
+    feasible for T_max, and du_d/dt is known analytically.
+    """
+
+    def __init__(self, u0_mps: float, tau_s: float) -> None:
+        self.u_d_mps = u0_mps
+        self.tau_s = tau_s
+
+    def sample(self, target_mps: float, accel_max: float, decel_max: float) -> SpeedSample:
+        """The reference now, for a target and limits (does not advance time)."""
+        raw = (target_mps - self.u_d_mps) / self.tau_s
+        if raw > accel_max:
+            return SpeedSample(self.u_d_mps, accel_max, 0.0)
+        if raw < -decel_max:
+            return SpeedSample(self.u_d_mps, -decel_max, 0.0)
+        return SpeedSample(self.u_d_mps, raw, -raw / self.tau_s)
+
+    def advance(self, sample: SpeedSample, dt_s: float) -> None:
+        """Move u_d along the sampled derivative for ``dt_s`` (exact over a held step)."""
+        self.u_d_mps = sample.u_d_mps + sample.u_d_dot_mps2 * dt_s
+
+
+@dataclass(frozen=True, slots=True)
+class PitchSample:
+    """theta_d, q_d = dtheta_d/dt and dq_d/dt."""
+
+    pitch_d_rad: float
+    q_d_radps: float
+    q_d_dot_radps2: float
+
+
+class PitchReference:
+    """Second-order filter from a pitch command to theta_d (states theta_d, q_d).
+
+    dq_d/dt = omega^2 (theta_c - theta_d) - 2 zeta omega q_d.
+    """
+
+    def __init__(self, pitch0_rad: float, q0_radps: float, omega_radps: float, zeta: float):
+        self.pitch_d_rad = pitch0_rad
+        self.q_d_radps = q0_radps
+        self.omega = omega_radps
+        self.zeta = zeta
+
+    def sample(self, pitch_cmd_rad: float) -> PitchSample:
+        """The reference now for a command (does not advance time)."""
+        w = self.omega
+        qdd = w * w * (pitch_cmd_rad - self.pitch_d_rad) - 2.0 * self.zeta * w * self.q_d_radps
+        return PitchSample(self.pitch_d_rad, self.q_d_radps, qdd)
+
+    def advance(self, sample: PitchSample, dt_s: float) -> None:
+        """Integrate over ``dt_s`` with the sampled (held) dq_d/dt: exact for a held input."""
+        self.pitch_d_rad = (
+            sample.pitch_d_rad + sample.q_d_radps * dt_s + 0.5 * sample.q_d_dot_radps2 * dt_s**2
+        )
+        self.q_d_radps = sample.q_d_radps + sample.q_d_dot_radps2 * dt_s
+
+    def reset(self, pitch_rad: float, q_radps: float) -> None:
+        """Restart the filter at a given pitch and rate."""
+        self.pitch_d_rad, self.q_d_radps = pitch_rad, q_radps
+
+
+def gaussian_pitch(speed: SpeedSample, theta_lim_rad: float, c: float, d: float) -> PitchSample:
+    """The paper's theta_d = theta_lim exp(-0.5 (V_d - c)^2 / d^2), with V_d = u_d.
+
+    q_d and dq_d/dt follow from the chain rule on the speed reference's derivatives.
+    With the printed (c, d) and V_d in m/s this stays within a few percent of theta_lim
+    over the whole run (GUIDE section 5, item 5); it is offered for comparison only.
+    """
+    v, vd, vdd = speed.u_d_mps, speed.u_d_dot_mps2, speed.u_d_ddot_mps3
+    theta = theta_lim_rad * math.exp(-0.5 * (v - c) ** 2 / (d * d))
+    g = -(v - c) / (d * d)
+    q = theta * g * vd
+    qdot = q * g * vd + theta * (-1.0 / (d * d)) * vd * vd + theta * g * vdd
+    return PitchSample(theta, q, qdot)

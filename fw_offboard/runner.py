@@ -1,0 +1,103 @@
+"""The one runner loop, for every mode:
+
+    link.receive() -> controller.step() -> link.send() -> log records
+
+The embedded run, a MAVLink flight against ``fw-sim`` and a flight against PX4 differ only
+in the link. Time is the link's (the autopilot's clock, in the state timestamps); the wall
+clock is injected and used only to report speed and drive the progress bar.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+from fw_offboard.config import Config
+from fw_offboard.controller import UnifiedController
+from fw_offboard.links import Link, LinkLost
+from fw_offboard.records import EventRecord, Phase
+from fw_offboard.summary import SummaryBuilder
+
+
+@dataclass(frozen=True, slots=True)
+class RunResult:
+    """A finished run: its summary figures, and why it ended."""
+
+    summary: dict[str, Any]
+    steps: int
+    completed: bool
+    reason: str
+
+
+def run(
+    cfg: Config,
+    link: Link,
+    log: Any | None = None,
+    *,
+    clock: Callable[[], float] = time.perf_counter,
+    progress: Callable[[float, float, str], None] | None = None,
+) -> RunResult:
+    """Fly ``cfg.scenario`` over ``link`` until it is done, the time runs out, or the link is lost.
+
+    Parameters
+    ----------
+    cfg
+        The run's configuration.
+    link
+        Where states come from and commands go (:class:`~fw_offboard.links.Link`).
+    log
+        A flight-log writer with ``write_step``, ``event`` (or None for no files).
+    clock
+        Wall clock in seconds, for the reported wall time only.
+    progress
+        Called now and then with (sim time, max time, phase name).
+    """
+    wall0 = clock()
+    first = link.receive()
+    controller = UnifiedController(cfg, first)
+    summary = SummaryBuilder(cfg)
+    if controller.path is not None:
+        summary.planned_touchdown_x_m = controller.path.touchdown_x_m
+    t0 = first.timestamp_us
+    max_us = cfg.scenario.max_time_s * 1e6
+    st = first
+    steps, reason, completed = 0, "time limit reached", False
+    try:
+        while True:
+            step = controller.step(st)
+            link.send(step.command)
+            plant = link.plant_record()
+            summary.observe(st, step.law, plant)
+            if log is not None:
+                log.write_step(st, step.command, plant, step.law)
+                if step.phase_changed:
+                    log.event(EventRecord(st.timestamp_us, "INFO", f"phase {step.phase.name}"))
+            if step.phase == Phase.APPROACH and summary.planned_touchdown_x_m is None:
+                assert controller.path is not None
+                summary.planned_touchdown_x_m = controller.path.touchdown_x_m
+            steps += 1
+            if controller.done:
+                reason, completed = f"{cfg.scenario.name} complete", True
+                break
+            if st.timestamp_us - t0 >= max_us:
+                break
+            if progress is not None and steps % 500 == 0:
+                progress((st.timestamp_us - t0) * 1e-6, cfg.scenario.max_time_s, step.phase.name)
+            st = link.receive()
+            for c in link.drain_contacts():
+                summary.contact(c)
+            for e in link.drain_events():
+                if log is not None:
+                    log.event(e)
+    except LinkLost as exc:
+        reason = str(exc)
+    finally:
+        for c in link.drain_contacts():
+            summary.contact(c)
+    result = summary.result(clock() - wall0)
+    result["v_stall_mps"] = controller.v_stall_mps
+    result["completed"] = completed
+    result["end_reason"] = reason
+    return RunResult(result, steps, completed, reason)

@@ -1,0 +1,46 @@
+"""Value types that cross the runner: what the vehicle is doing, and what the law commands."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True, slots=True)
+class VehicleState:
+    """The controller's view of the vehicle at one instant (from telemetry or the plant).
+
+    Longitudinal only. Positions along the runway (x, forward) and altitude up; PX4's NED
+    down axis is ``-alt_m``. Body velocities are x forward, z down (FRD).
+    """
+
+    timestamp_us: int
+    x_m: float
+    alt_m: float
+    ground_speed_mps: float
+    climb_rate_mps: float
+    u_mps: float
+    w_mps: float
+    pitch_rad: float
+    q_radps: float
+    airspeed_mps: float
+    alpha_rad: float
+    on_ground: bool
+    armed: bool = True
+    offboard: bool = True
+
+
+@dataclass(frozen=True, slots=True)
+class Command:
+    """One control output of the runner, in every form a link may need.
+
+    The embedded plant takes ``thrust_n`` and ``pitch_accel_radps2`` directly; a MAVLink link
+    sends ``throttle`` (``thrust_n / T_max``) with either ``pitch_rate_sp_radps`` (body-rate
+    setpoint) or ``pitch_sp_rad`` (attitude setpoint).
+    """
+
+    timestamp_us: int
+    thrust_n: float
+    throttle: float
+    pitch_accel_radps2: float
+    pitch_rate_sp_radps: float
+    pitch_sp_rad: float

@@ -1,0 +1,303 @@
+"""Longitudinal dynamics of the airframe in the air and on the runway (GUIDE section 3).
+
+Pure functions of (state, inputs, airframe, environment). :func:`advance` integrates one
+physics step with fixed-step RK4 and locates the contact events inside the step by
+bisection: touchdown (h reaching 0 from above), lift-off (the net vertical force N
+becoming >= 0 while rolling) and stopping (rolling friction never reverses motion).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+
+from fw_offboard.airframe import V_EPS_MPS, lift_drag_n, pitch_accel_from_elevator
+from fw_offboard.config import Airframe, Environment
+
+_BISECT_ITERATIONS = 40
+#: An airborne state this far below the runway counts as contact (numerical guard).
+_CONTACT_TOL_M = 1e-9
+
+
+@dataclass(frozen=True, slots=True)
+class PlantState:
+    """Truth state. x along the runway, altitude up, body velocities FRD, pitch nose-up."""
+
+    x_m: float = 0.0
+    alt_m: float = 0.0
+    u_mps: float = 0.0
+    w_mps: float = 0.0
+    pitch_rad: float = 0.0
+    q_radps: float = 0.0
+    on_ground: bool = True
+
+
+@dataclass(frozen=True, slots=True)
+class PlantInputs:
+    """Thrust along body x, and either the pitch acceleration tau or an elevator angle.
+
+    With ``elevator_rad`` set, tau comes from the pitch-moment model (the elevator-driven
+    plant used for HIL); otherwise ``pitch_accel_radps2`` is applied directly (the paper's
+    model).
+    """
+
+    thrust_n: float = 0.0
+    pitch_accel_radps2: float = 0.0
+    elevator_rad: float | None = None
+
+
+@dataclass(frozen=True, slots=True)
+class PlantEvent:
+    """A contact event located inside a step; ``dt_s`` is its time from the step start."""
+
+    kind: str  # "liftoff" | "touchdown" | "stopped"
+    dt_s: float
+    sink_mps: float = 0.0
+    pitch_rad: float = 0.0
+    airspeed_mps: float = 0.0
+    x_m: float = 0.0
+
+
+@dataclass(frozen=True, slots=True)
+class Forces:
+    """Derived quantities of a state under given inputs."""
+
+    airspeed_mps: float
+    alpha_rad: float
+    lift_n: float
+    drag_n: float
+    normal_force_n: float  # runway reaction R >= 0 on the ground, 0 in the air
+    friction_n: float
+    pitch_accel_radps2: float
+    climb_rate_mps: float
+    ground_speed_mps: float
+
+
+@dataclass(frozen=True, slots=True)
+class StepResult:
+    """Outcome of :func:`advance`: the new state, what acted at its end, and the events."""
+
+    state: PlantState
+    forces: Forces
+    events: tuple[PlantEvent, ...]
+    thrust_n: float
+
+
+def _air_relative(u: float, w: float, th: float, env: Environment) -> tuple[float, float]:
+    ua = u + env.headwind_mps * math.cos(th)
+    wa = w + env.headwind_mps * math.sin(th)
+    v = math.hypot(ua, wa)
+    return v, (math.atan2(wa, ua) if v > V_EPS_MPS else th)
+
+
+def _tau(inp: PlantInputs, v: float, alpha: float, q: float, af: Airframe, env: Environment):
+    if inp.elevator_rad is None:
+        return inp.pitch_accel_radps2
+    return pitch_accel_from_elevator(v, alpha, q, inp.elevator_rad, af, env)
+
+
+def _air_deriv(y, T: float, inp: PlantInputs, af: Airframe, env: Environment):
+    _, _, u, w, th, q = y
+    v, a = _air_relative(u, w, th, env)
+    lift, drag = lift_drag_n(v, a, af, env)
+    sa, ca, st, ct = math.sin(a), math.cos(a), math.sin(th), math.cos(th)
+    g, m = env.g_mps2, af.mass_kg
+    return (
+        u * ct + w * st,
+        u * st - w * ct,
+        -q * w - g * st + (lift * sa - drag * ca + T) / m,
+        q * u + g * ct - (drag * sa + lift * ca) / m,
+        q,
+        _tau(inp, v, a, q, af, env),
+    )
+
+
+def _ground_terms(V: float, th: float, q: float, T: float, inp, af, env):
+    """Ground roll: returns (accel along runway, R, friction, lift, drag, tau, va)."""
+    va = V + env.headwind_mps
+    lift, drag = lift_drag_n(abs(va), th, af, env)
+    if va < 0:
+        drag = -drag
+    m, g = af.mass_kg, env.g_mps2
+    R = m * g - lift - T * math.sin(th)
+    Rp = max(R, 0.0)
+    F = T * math.cos(th) - drag
+    fmax = af.mu_roll * Rp
+    if V > 0.0 or F > fmax:
+        fric = fmax
+        acc = (F - fric) / m
+    elif V < 0.0 or F < -fmax:
+        fric = -fmax
+        acc = (F + fmax) / m
+    else:  # at rest: static friction cancels the forward force
+        fric = F
+        acc = 0.0
+    tau = _tau(inp, abs(va), th, q, af, env)
+    if th <= 0.0 and q <= 0.0 and tau < 0.0:  # nose gear holds theta >= 0
+        tau = 0.0
+    return acc, R, fric, lift, drag, tau, abs(va)
+
+
+def _ground_deriv(y, T: float, inp: PlantInputs, af: Airframe, env: Environment):
+    _, V, th, q = y
+    acc, *_rest, tau, _va = _ground_terms(V, th, q, T, inp, af, env)
+    if th <= 0.0 and q < 0.0:
+        q = 0.0
+    return (V, acc, q, tau)
+
+
+def _rk4(f: Callable, y: tuple, dt: float, *args) -> tuple:
+    k1 = f(y, *args)
+    k2 = f(tuple(a + 0.5 * dt * b for a, b in zip(y, k1, strict=True)), *args)
+    k3 = f(tuple(a + 0.5 * dt * b for a, b in zip(y, k2, strict=True)), *args)
+    k4 = f(tuple(a + dt * b for a, b in zip(y, k3, strict=True)), *args)
+    return tuple(
+        a + dt / 6.0 * (b1 + 2.0 * b2 + 2.0 * b3 + b4)
+        for a, b1, b2, b3, b4 in zip(y, k1, k2, k3, k4, strict=True)
+    )
+
+
+def _bisect(pred: Callable[[float], bool], dt: float) -> float:
+    """Smallest fraction of ``dt`` (to bisection accuracy) at which ``pred`` becomes true."""
+    lo, hi = 0.0, dt
+    for _ in range(_BISECT_ITERATIONS):
+        mid = 0.5 * (lo + hi)
+        if pred(mid):
+            hi = mid
+        else:
+            lo = mid
+    return hi
+
+
+def forces(state: PlantState, inp: PlantInputs, af: Airframe, env: Environment) -> Forces:
+    """Airspeed, alpha, aerodynamic and runway forces, and tau for a state and inputs."""
+    T = min(max(inp.thrust_n, 0.0), af.thrust_max_n)
+    th, q = state.pitch_rad, state.q_radps
+    if state.on_ground:
+        V = state.u_mps * math.cos(th) + state.w_mps * math.sin(th)
+        acc, R, fric, lift, drag, tau, va = _ground_terms(V, th, q, T, inp, af, env)
+        return Forces(va, th, lift, drag, max(R, 0.0), fric, tau, 0.0, V)
+    v, a = _air_relative(state.u_mps, state.w_mps, th, env)
+    lift, drag = lift_drag_n(v, a, af, env)
+    u, w = state.u_mps, state.w_mps
+    return Forces(
+        v,
+        a,
+        lift,
+        drag,
+        0.0,
+        0.0,
+        _tau(inp, v, a, q, af, env),
+        u * math.sin(th) - w * math.cos(th),
+        u * math.cos(th) + w * math.sin(th),
+    )
+
+
+def normal_force_n(state: PlantState, thrust_n: float, af: Airframe, env: Environment) -> float:
+    """Net vertical force N = L cos(gamma) - D sin(gamma) + T sin(theta) - m g (up positive)."""
+    th = state.pitch_rad
+    v, a = _air_relative(state.u_mps, state.w_mps, th, env)
+    lift, drag = lift_drag_n(v, a, af, env)
+    gamma = th - a
+    return lift * math.cos(gamma) - drag * math.sin(gamma) + thrust_n * math.sin(th) - (
+        af.mass_kg * env.g_mps2
+    )
+
+
+def _ground_N(y, T, af, env) -> float:
+    _, V, th, _q = y
+    lift, _ = lift_drag_n(abs(V + env.headwind_mps), th, af, env)
+    return lift + T * math.sin(th) - af.mass_kg * env.g_mps2
+
+
+def _to_state(y_ground) -> PlantState:
+    x, V, th, q = y_ground
+    return PlantState(x, 0.0, V * math.cos(th), V * math.sin(th), th, q, True)
+
+
+def advance(
+    state: PlantState, inp: PlantInputs, af: Airframe, env: Environment, dt_s: float
+) -> StepResult:
+    """Integrate one physics step of ``dt_s`` seconds, locating contact events inside it.
+
+    Thrust is limited to [0, T_max]. Returns the new state, the forces at its end, the
+    events in time order, and the thrust actually applied.
+    """
+    T = min(max(inp.thrust_n, 0.0), af.thrust_max_n)
+    events: list[PlantEvent] = []
+    s, remaining = state, dt_s
+    for _ in range(4):  # at most a few contact changes in one step
+        if remaining <= 0.0:
+            break
+        s, used, event = (_ground_step if s.on_ground else _air_step)(s, T, inp, af, env, remaining)
+        if event is not None:
+            events.append(
+                PlantEvent(
+                    event.kind,
+                    dt_s - remaining + used,
+                    event.sink_mps,
+                    event.pitch_rad,
+                    event.airspeed_mps,
+                    event.x_m,
+                )
+            )
+        remaining -= used
+    return StepResult(s, forces(s, inp, af, env), tuple(events), T)
+
+
+def _air_step(s: PlantState, T, inp, af, env, dt):
+    y0 = (s.x_m, s.alt_m, s.u_mps, s.w_mps, s.pitch_rad, s.q_radps)
+    y1 = _rk4(_air_deriv, y0, dt, T, inp, af, env)
+    if y1[1] >= -_CONTACT_TOL_M:
+        return PlantState(*y1, False), dt, None
+    t = _bisect(lambda h: _rk4(_air_deriv, y0, h, T, inp, af, env)[1] < 0.0, dt)
+    x, _h, u, w, th, q = _rk4(_air_deriv, y0, t, T, inp, af, env)
+    st, ct = math.sin(th), math.cos(th)
+    sink = -(u * st - w * ct)
+    V = u * ct + w * st  # horizontal speed kept; the vertical speed is absorbed
+    v_air, _ = _air_relative(u, w, th, env)
+    pitch_at_contact = th
+    if th < 0.0:  # nose gear first: the runway sets the pitch to zero
+        th, q = 0.0, max(q, 0.0)
+    landed = _to_state((x, max(V, 0.0), th, q))
+    return landed, t, PlantEvent("touchdown", t, sink, pitch_at_contact, v_air, x)
+
+
+def _ground_step(s: PlantState, T, inp, af, env, dt):
+    th0 = s.pitch_rad
+    V0 = s.u_mps * math.cos(th0) + s.w_mps * math.sin(th0)
+    y0 = (s.x_m, V0, th0, s.q_radps)
+    if _ground_N(y0, T, af, env) >= 0.0 and V0 > 0.0:  # airborne at once
+        return _airborne(y0, af, env), 0.0, _liftoff_event(y0, 0.0, env)
+    y1 = _rk4(_ground_deriv, y0, dt, T, inp, af, env)
+    if _ground_N(y1, T, af, env) >= 0.0 and y1[1] > 0.0:
+        t = _bisect(
+            lambda h: _ground_N(_rk4(_ground_deriv, y0, h, T, inp, af, env), T, af, env) >= 0.0,
+            dt,
+        )
+        y = _rk4(_ground_deriv, y0, t, T, inp, af, env)
+        return _airborne(y, af, env), t, _liftoff_event(y, t, env)
+    if V0 > 0.0 and y1[1] < 0.0:  # friction stops the roll; it never reverses it
+        t = _bisect(lambda h: _rk4(_ground_deriv, y0, h, T, inp, af, env)[1] <= 0.0, dt)
+        x, _V, th, q = _rk4(_ground_deriv, y0, t, T, inp, af, env)
+        stopped = _clamp_nose((x, 0.0, th, q))
+        return _to_state(stopped), t, PlantEvent("stopped", t, x_m=x, pitch_rad=th)
+    return _to_state(_clamp_nose(y1)), dt, None
+
+
+def _clamp_nose(y):
+    x, V, th, q = y
+    if th < 0.0:
+        return (x, V, 0.0, max(q, 0.0))
+    return y
+
+
+def _airborne(y, af, env) -> PlantState:
+    x, V, th, q = y
+    return PlantState(x, 0.0, V * math.cos(th), V * math.sin(th), th, q, False)
+
+
+def _liftoff_event(y, t: float, env: Environment) -> PlantEvent:
+    x, V, th, _q = y
+    return PlantEvent("liftoff", t, 0.0, th, V + env.headwind_mps, x)
