@@ -1,0 +1,1 @@
+"""The thin typed adapter over pymavlink; nothing outside this package imports pymavlink."""

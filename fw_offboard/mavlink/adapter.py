@@ -1,0 +1,238 @@
+"""A thin typed adapter over pymavlink (MAVLink 2, common dialect).
+
+Everything else in the project speaks in :class:`Message` values and :class:`MavCodec`
+calls; pymavlink's objects and style stay in this file. The codec is transport-free: it
+turns bytes into messages (robustly: malformed input is counted, never raised) and
+messages into bytes, with optional MAVLink 2 signing. :func:`open_transport` opens the
+connection strings pymavlink and MAVSDK users write.
+"""
+
+from __future__ import annotations
+
+import socket
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from pymavlink import mavutil
+from pymavlink.dialects.v20 import common as _mav
+
+#: MAVLink enums the project uses, re-exported by value so pymavlink stays in here.
+MAV_TYPE_FIXED_WING = _mav.MAV_TYPE_FIXED_WING
+MAV_TYPE_GCS = _mav.MAV_TYPE_GCS
+MAV_AUTOPILOT_PX4 = _mav.MAV_AUTOPILOT_PX4
+MAV_AUTOPILOT_INVALID = _mav.MAV_AUTOPILOT_INVALID
+
+
+class SigningKeyError(ValueError):
+    """A signing-key file that is not 64 hex characters (32 bytes)."""
+
+
+def load_signing_key(path: Path) -> bytes:
+    """Read a MAVLink 2 signing secret: a file holding 64 hex characters."""
+    try:
+        text = Path(path).read_text(encoding="ascii").strip()
+    except (OSError, UnicodeDecodeError) as exc:
+        raise SigningKeyError(f"{path}: cannot read signing key ({exc})") from None
+    try:
+        key = bytes.fromhex(text)
+    except ValueError:
+        key = b""
+    if len(key) != 32:
+        raise SigningKeyError(f"{path}: signing key must be 64 hex characters (32 bytes)")
+    return key
+
+
+@dataclass(frozen=True, slots=True)
+class Message:
+    """One decoded MAVLink message, as plain values.
+
+    ``fields`` maps field names to values (arrays as lists, char arrays as str); ``raw`` is
+    the frame as received or sent (for .tlog files); ``signed`` says whether it carried a
+    valid signature.
+    """
+
+    name: str
+    msg_id: int
+    src_system: int
+    src_component: int
+    fields: dict[str, Any]
+    raw: bytes
+    signed: bool = False
+
+    def __getitem__(self, key: str) -> Any:
+        return self.fields[key]
+
+    def get(self, key: str, default: Any = None) -> Any:
+        return self.fields.get(key, default)
+
+
+@dataclass(slots=True)
+class CodecStats:
+    """Counts of what the decoder dropped."""
+
+    bad_frames: int = 0
+    rejected_unsigned: int = 0
+    bad_signature: int = 0  # unsigned or wrongly signed frames refused by a signing codec
+    decoded: int = 0
+    by_reason: dict[str, int] = field(default_factory=dict)
+
+
+def _to_message(m: Any, signed: bool) -> Message:
+    values = {}
+    for name in m.get_fieldnames():
+        v = getattr(m, name)
+        if isinstance(v, bytes):
+            v = v.decode("ascii", "replace").rstrip("\x00")
+        values[name] = v
+    return Message(
+        name=m.get_type(),
+        msg_id=m.get_msgId(),
+        src_system=m.get_srcSystem(),
+        src_component=m.get_srcComponent(),
+        fields=values,
+        raw=bytes(m.get_msgbuf()),
+        signed=signed,
+    )
+
+
+class MavCodec:
+    """MAVLink 2 encoder and robust decoder for one system/component id.
+
+    Parameters
+    ----------
+    source_system, source_component
+        The ids this side sends as.
+    signing_key
+        A 32-byte secret: outgoing frames are signed, and incoming unsigned or wrongly
+        signed frames are dropped and counted (unless ``accept_unsigned``).
+    """
+
+    def __init__(
+        self,
+        source_system: int,
+        source_component: int,
+        signing_key: bytes | None = None,
+        *,
+        accept_unsigned: bool = False,
+        link_id: int = 0,
+    ) -> None:
+        self._mav = _mav.MAVLink(None, srcSystem=source_system, srcComponent=source_component)
+        self._mav.robust_parsing = True
+        self.stats = CodecStats()
+        self.signing = signing_key is not None
+        if signing_key is not None:
+            s = self._mav.signing
+            s.secret_key = signing_key
+            s.sign_outgoing = True
+            s.link_id = link_id
+            s.timestamp = int((max(time.time(), 1420070400) - 1420070400) * 100_000)
+            s.allow_unsigned_callback = (lambda _mav, _id: True) if accept_unsigned else None
+
+    @property
+    def source_system(self) -> int:
+        return self._mav.srcSystem
+
+    def encode(self, name: str, **values: Any) -> bytes:
+        """Build one frame of message ``name`` (e.g. ``"HEARTBEAT"``) from field values."""
+        cls = _mav.mavlink_map[_MSG_IDS[name]]
+        msg = cls(**values)
+        return bytes(msg.pack(self._mav))
+
+    def decode(self, data: bytes) -> list[Message]:
+        """All complete messages in ``data`` (which may split or join frames).
+
+        Malformed frames, CRC errors, unknown ids and signature failures are counted in
+        :attr:`stats` and skipped; this never raises on bad input.
+        """
+        out: list[Message] = []
+        sig = self._mav.signing
+        before = (sig.reject_count, sig.badsig_count)
+        try:
+            msgs = self._mav.parse_buffer(data) or []
+        except Exception as exc:  # pymavlink raises assorted errors on garbage
+            self.stats.bad_frames += 1
+            reason = type(exc).__name__
+            self.stats.by_reason[reason] = self.stats.by_reason.get(reason, 0) + 1
+            self._mav.buf = bytearray()
+            self._mav.buf_index = 0
+            msgs = []
+        for m in msgs:
+            if m.get_type() == "BAD_DATA":
+                reason = str(getattr(m, "reason", "")).lower()
+                if "unsigned" in reason or "signature" in reason:
+                    self.stats.bad_signature += 1
+                else:
+                    self.stats.bad_frames += 1
+                self.stats.by_reason[reason[:40]] = self.stats.by_reason.get(reason[:40], 0) + 1
+                continue
+            signed = bool(getattr(m, "_signed", False))
+            try:
+                out.append(_to_message(m, signed))
+            except Exception:  # a frame pymavlink decoded but cannot describe
+                self.stats.bad_frames += 1
+                continue
+            self.stats.decoded += 1
+        self.stats.rejected_unsigned += sig.reject_count - before[0]
+        return out
+
+
+_MSG_IDS: dict[str, int] = {cls.msgname: mid for mid, cls in _mav.mavlink_map.items()}
+
+
+def message_id(name: str) -> int:
+    """The numeric id of a MAVLink message name."""
+    return _MSG_IDS[name]
+
+
+def enum_value(name: str) -> int:
+    """The value of a MAVLink enum entry such as ``"MAV_CMD_DO_SET_MODE"``."""
+    return int(getattr(_mav, name))
+
+
+class Transport:
+    """A byte pipe from a connection string (udpin, udpout, tcp, tcpin, serial).
+
+    Built on ``mavutil.mavlink_connection`` for the parsing of the string and the
+    sockets, but only its raw ``recv``/``write`` are used: decoding is :class:`MavCodec`'s.
+    """
+
+    def __init__(self, url: str, baud: int = 921600) -> None:
+        device = url
+        if url.startswith("serial:"):
+            parts = url.split(":")
+            device = parts[1]
+            if len(parts) > 2:
+                baud = int(parts[2])
+        try:
+            self._conn = mavutil.mavlink_connection(
+                device, baud=baud, source_system=255, autoreconnect=True
+            )
+        except (OSError, ValueError, socket.error) as exc:
+            raise ConnectionError(f"{url}: cannot open ({exc})") from None
+        self.url = url
+
+    def read(self) -> bytes:
+        """Bytes available now (possibly empty); never blocks for long."""
+        try:
+            data = self._conn.recv(65535)
+        except (OSError, ConnectionError):
+            return b""
+        return bytes(data or b"")
+
+    def write(self, data: bytes) -> None:
+        """Send bytes (dropped silently when a UDP peer is not known yet)."""
+        try:
+            self._conn.write(data)
+        except (OSError, ConnectionError):
+            pass
+
+    def fileno(self) -> int | None:
+        """The underlying descriptor, for select()."""
+        port = getattr(self._conn, "port", None)
+        fd = getattr(port, "fileno", None)
+        return fd() if callable(fd) else None
+
+    def close(self) -> None:
+        self._conn.close()
