@@ -1,0 +1,370 @@
+"""The output folder of one run: ``flight.ulg``, ``flight.csv`` and ``summary.json``.
+
+`FlightLogWriter` is the one log object the runner talks to. Per control step it writes the
+PX4 topics of the vehicle state and command (so PX4 Flight Review and PlotJuggler show the
+flight as they show a PX4 log) and the project topics ``fw_plant_state`` and
+``fw_unified_law`` to the ULog, and one row to the CSV.
+
+Completeness: files are ``<name>.part`` until `FlightLogWriter.finish` renames them; after
+`FlightLogWriter.abort` only ``.part`` files remain and there is no ``summary.json``.
+
+Degraded logging: an `OSError` while writing (typically ``ENOSPC``, disk full) never reaches
+the flight loop. The writer sets ``degraded`` and ``degraded_reason``, closes its files
+(keeping them as ``.part``, readable up to the last flush) and ignores later writes.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, fields
+from operator import attrgetter
+from pathlib import Path
+from types import TracebackType
+
+from fw_offboard.logs import px4_topics as px4
+from fw_offboard.logs.atomic import LogWriteError, atomic_write_text, part_path
+from fw_offboard.logs.csv_log import CsvLogWriter
+from fw_offboard.logs.ulog import ULogWriter
+from fw_offboard.records import EventRecord, LawRecord, PlantRecord, field_names
+from fw_offboard.state import Command, VehicleState
+
+_log = logging.getLogger(__name__)
+
+SIDES = ("embedded", "offboard", "plant")
+ULOG_NAME = "flight.ulg"
+CSV_NAME = "flight.csv"
+SUMMARY_NAME = "summary.json"
+PLANT_TOPIC = "fw_plant_state"
+LAW_TOPIC = "fw_unified_law"
+
+_UINT8_FIELDS = frozenset({"on_ground", "phase", "thrust_saturated"})
+
+
+def record_topic_fields(record_type: type) -> tuple[tuple[str, str], ...]:
+    """ULog fields of a record type, without its ``timestamp``.
+
+    Floats are ``float``; ``on_ground``, ``phase`` and ``thrust_saturated`` are ``uint8_t``;
+    other ints ``int32_t``.
+    """
+    out = []
+    for f in fields(record_type):
+        if f.name == "timestamp":
+            continue
+        if f.name in _UINT8_FIELDS:
+            out.append(("uint8_t", f.name))
+        elif f.type in ("float", float):
+            out.append(("float", f.name))
+        else:
+            out.append(("int32_t", f.name))
+    return tuple(out)
+
+
+_PLANT_FIELDS = field_names(PlantRecord)[1:]
+_LAW_FIELDS = field_names(LawRecord)[1:]
+#: Columns of ``flight.csv``.
+CSV_COLUMNS: tuple[str, ...] = ("timestamp", *_PLANT_FIELDS, *_LAW_FIELDS)
+
+
+@dataclass(frozen=True, slots=True)
+class FlightLogResult:
+    """What a finished (or failed) run left in its folder.
+
+    Attributes
+    ----------
+    out_dir : Path
+        The run's folder.
+    complete : bool
+        True if every log file was renamed to its final name and ``summary.json`` written.
+    files : tuple of Path
+        The files present, final or ``.part``.
+    degraded_reason : str or None
+        Why logging stopped early, if it did.
+    """
+
+    out_dir: Path
+    complete: bool
+    files: tuple[Path, ...]
+    degraded_reason: str | None
+
+
+def _jsonable(value: object) -> object:
+    """`value` with non-finite floats as None and numpy scalars/arrays as Python values."""
+    if isinstance(value, float):
+        return value if math.isfinite(value) else None
+    if value is None or isinstance(value, str | int):
+        return value
+    if isinstance(value, Mapping):
+        return {str(k): _jsonable(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_jsonable(v) for v in value]
+    if isinstance(value, Path):
+        return str(value)
+    if hasattr(value, "tolist"):  # numpy scalar or array
+        return _jsonable(value.tolist())
+    raise TypeError(f"summary value of type {type(value).__name__} is not JSON serialisable")
+
+
+class FlightLogWriter:
+    """Write one run's logs into `out_dir`.
+
+    Parameters
+    ----------
+    out_dir : Path
+        The run's folder; created (with parents) if missing.
+    side : {"embedded", "offboard", "plant"}
+        Which process writes this log (ULog info ``fw_side``).
+    parameters : Mapping[str, int | float], optional
+        Run parameters, written as ULog parameters.
+    info : Mapping[str, str | int], optional
+        Extra ULog info messages.
+    start_timestamp_us : int
+        ULog start time; samples stamped earlier are dropped.
+    overwrite : bool
+        Remove the final files of a previous run in `out_dir` instead of refusing.
+    fsync : bool
+        Whether `flush` fsyncs.
+
+    Raises
+    ------
+    ValueError
+        On an unknown `side`.
+    LogWriteError
+        If the folder cannot be created, or already holds a finished run (unless
+        `overwrite`), or the files cannot be created.
+
+    Notes
+    -----
+    Each topic's timestamps are kept non-decreasing: a sample older than the last one written
+    to its topic is dropped from the ULog (counted in ``nonmonotonic_dropped``; the first
+    drop is also logged as a warning string). The CSV gets every step.
+    """
+
+    def __init__(
+        self,
+        out_dir: Path,
+        *,
+        side: str,
+        parameters: Mapping[str, int | float] | None = None,
+        info: Mapping[str, str | int] | None = None,
+        start_timestamp_us: int = 0,
+        overwrite: bool = False,
+        fsync: bool = True,
+    ) -> None:
+        if side not in SIDES:
+            raise ValueError(f"side must be one of {SIDES}, got {side!r}")
+        self.out_dir = Path(out_dir)
+        self.side = side
+        self.ulog_path = self.out_dir / ULOG_NAME
+        self.csv_path = self.out_dir / CSV_NAME
+        self.summary_path = self.out_dir / SUMMARY_NAME
+        self.degraded = False
+        self.degraded_reason: str | None = None
+        self.nonmonotonic_dropped = 0
+        self._closed = False
+        try:
+            self.out_dir.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise LogWriteError(
+                exc.errno, f"cannot create log folder {self.out_dir}: {exc.strerror or exc}"
+            ) from exc
+        finals = [p for p in (self.ulog_path, self.csv_path, self.summary_path) if p.exists()]
+        if finals and not overwrite:
+            raise LogWriteError(f"log folder {self.out_dir} already holds a run ({finals[0].name})")
+        for p in finals:
+            p.unlink()
+
+        self._ulog = ULogWriter(
+            self.ulog_path,
+            start_timestamp_us=start_timestamp_us,
+            info={"fw_side": side, **(info or {})},
+            parameters=parameters,
+            fsync=fsync,
+        )
+        add = self._ulog.add_topic
+        self._vehicle_topics = tuple(
+            (add(t.name, t.fields), row)
+            for t, row in (
+                (px4.VEHICLE_LOCAL_POSITION, px4.local_position_row),
+                (px4.VEHICLE_ATTITUDE, px4.attitude_row),
+                (px4.VEHICLE_ANGULAR_VELOCITY, px4.angular_velocity_row),
+                (px4.VEHICLE_STATUS, px4.vehicle_status_row),
+                (px4.AIRSPEED_VALIDATED, px4.airspeed_validated_row),
+            )
+        )
+        self._command_topics = tuple(
+            (add(t.name, t.fields), row)
+            for t, row in (
+                (px4.VEHICLE_ATTITUDE_SETPOINT, px4.attitude_setpoint_row),
+                (px4.VEHICLE_RATES_SETPOINT, px4.rates_setpoint_row),
+            )
+        )
+        self._plant_id = add(PLANT_TOPIC, record_topic_fields(PlantRecord))
+        self._law_id = add(LAW_TOPIC, record_topic_fields(LawRecord))
+        self._ulog.begin_data()
+        self._last_ts = [start_timestamp_us] * len(self._ulog.topics)
+        self._plant_values = attrgetter(*_PLANT_FIELDS)
+        self._law_values = attrgetter(*_LAW_FIELDS)
+        self._no_plant = ("",) * len(_PLANT_FIELDS)
+        self._no_law = ("",) * len(_LAW_FIELDS)
+        try:
+            self._csv = CsvLogWriter(self.csv_path, CSV_COLUMNS, fsync=fsync)
+        except OSError:
+            self._ulog.abort()
+            raise
+
+    def write_step(
+        self,
+        vehicle: VehicleState,
+        command: Command | None,
+        plant: PlantRecord | None,
+        law: LawRecord | None,
+    ) -> None:
+        """Log one control step. Never raises OSError (see degraded logging).
+
+        Parameters
+        ----------
+        vehicle : VehicleState
+            Written to vehicle_local_position, vehicle_attitude, vehicle_angular_velocity,
+            vehicle_status and airspeed_validated.
+        command : Command or None
+            Written to vehicle_attitude_setpoint and vehicle_rates_setpoint if given.
+        plant : PlantRecord or None
+            Written to fw_plant_state if given (plant truth, on sides that have it).
+        law : LawRecord or None
+            Written to fw_unified_law if given.
+        """
+        if self._closed or self.degraded:
+            return
+        try:
+            ts = vehicle.timestamp_us
+            put = self._put
+            for topic_id, row in self._vehicle_topics:
+                put(topic_id, ts, row(vehicle))
+            if command is not None:
+                for topic_id, row in self._command_topics:
+                    put(topic_id, command.timestamp_us, row(command))
+            if plant is not None:
+                plant_values = self._plant_values(plant)
+                put(self._plant_id, plant.timestamp, plant_values)
+            else:
+                plant_values = self._no_plant
+            if law is not None:
+                law_values = self._law_values(law)
+                put(self._law_id, law.timestamp, law_values)
+            else:
+                law_values = self._no_law
+            self._csv.write_row((ts, *plant_values, *law_values))
+        except OSError as exc:
+            self._degrade(exc)
+
+    def _put(self, topic_id: int, timestamp_us: int, values: tuple) -> None:
+        if timestamp_us < self._last_ts[topic_id]:
+            self.nonmonotonic_dropped += 1
+            if self.nonmonotonic_dropped == 1:
+                name = self._ulog.topics[topic_id].name
+                self._ulog.log_string(
+                    self._last_ts[topic_id],
+                    f"non-monotonic timestamp {timestamp_us} on {name}: samples dropped",
+                    "WARNING",
+                )
+            return
+        self._last_ts[topic_id] = timestamp_us
+        self._ulog.write(topic_id, timestamp_us, values)
+
+    def event(self, e: EventRecord) -> None:
+        """Log an event as a ULog logged string. Never raises OSError."""
+        if self._closed or self.degraded:
+            return
+        try:
+            self._ulog.log_string(e.timestamp, e.text, e.level)
+        except OSError as exc:
+            self._degrade(exc)
+
+    def flush(self) -> None:
+        """Make everything logged so far durable (readable after a crash). Never raises
+        OSError."""
+        if self._closed or self.degraded:
+            return
+        try:
+            self._ulog.flush()
+            self._csv.flush()
+        except OSError as exc:
+            self._degrade(exc)
+
+    def finish(self, summary: Mapping[str, object]) -> FlightLogResult:
+        """Close the logs under their final names and write ``summary.json``.
+
+        Non-finite floats in `summary` become null. If logging degraded, the logs stay
+        ``.part`` and the summary gets a ``log_degraded_reason`` entry. Never raises OSError.
+
+        Raises
+        ------
+        TypeError
+            If `summary` holds a value JSON cannot represent (checked before any file is
+            renamed).
+        RuntimeError
+            If the writer was already finished or aborted.
+        """
+        if self._closed:
+            raise RuntimeError(f"flight log {self.out_dir} already closed")
+        data = _jsonable(dict(summary))
+        if not self.degraded:
+            try:
+                self._ulog.close()
+                self._csv.close()
+            except OSError as exc:
+                self._degrade(exc)
+        self._closed = True
+        if self.degraded:
+            data["log_degraded_reason"] = self.degraded_reason  # type: ignore[index]
+        try:
+            atomic_write_text(self.summary_path, json.dumps(data, allow_nan=False, indent=2))
+        except OSError as exc:
+            self._degrade(exc)
+        return self._result()
+
+    def abort(self, reason: str) -> FlightLogResult:
+        """End a failed run: log `reason`, close the files and keep them as ``.part``.
+
+        No ``summary.json`` is written, so nothing in the folder looks complete. Never raises.
+        """
+        if not self._closed and not self.degraded:
+            try:
+                self._ulog.log_string(max(self._last_ts), f"run aborted: {reason}", "ERR")
+                self._ulog.flush()
+                self._csv.flush()
+            except OSError as exc:
+                self._degrade(exc)
+        self._closed = True
+        self._ulog.abort()
+        self._csv.abort()
+        return self._result()
+
+    def _degrade(self, exc: OSError) -> None:
+        if not self.degraded:
+            self.degraded = True
+            self.degraded_reason = str(exc)
+            _log.warning("flight log %s degraded, logging stopped: %s", self.out_dir, exc)
+        self._ulog.abort()
+        self._csv.abort()
+
+    def _result(self) -> FlightLogResult:
+        names = (self.ulog_path, self.csv_path, self.summary_path)
+        present = [p for n in names for p in (n, part_path(n)) if p.exists()]
+        complete = not self.degraded and all(n.exists() for n in names)
+        return FlightLogResult(self.out_dir, complete, tuple(present), self.degraded_reason)
+
+    def __enter__(self) -> FlightLogWriter:
+        return self
+
+    def __exit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None:
+        if not self._closed:
+            self.abort(repr(exc) if exc is not None else "closed without finish()")
