@@ -268,7 +268,9 @@ def _coerce(key: str, annotation: Any, value: Any) -> Any:
     if typing.get_origin(annotation) is Literal:
         choices = typing.get_args(annotation)
         if value not in choices:
-            raise ConfigError(f"{key}: must be one of {', '.join(map(str, choices))}, got {value!r}")
+            raise ConfigError(
+                f"{key}: must be one of {', '.join(map(str, choices))}, got {value!r}"
+            )
         return value
     if annotation is float:
         if isinstance(value, bool) or not isinstance(value, int | float):
@@ -341,14 +343,14 @@ def load_config(
 
 
 def as_parameters(cfg: Config) -> dict[str, float | int]:
-    """Flatten the numeric config into ``section.key`` parameters (for ULog 'P' messages)."""
+    """Flatten the numeric config into ``section_key`` parameters (for ULog 'P' messages)."""
     out: dict[str, float | int] = {}
     for section in fields(cfg):
         sub = getattr(cfg, section.name)
         for f in fields(sub):
             value = getattr(sub, f.name)
             if isinstance(value, bool):
-                out[f"{section.name}.{f.name}"] = int(value)
+                out[f"{section.name}_{f.name}"] = int(value)
             elif isinstance(value, int | float):
-                out[f"{section.name}.{f.name}"] = value
+                out[f"{section.name}_{f.name}"] = value
     return out

@@ -69,9 +69,7 @@ def plan_glide_path(
     )
 
 
-def climb_rate_command(
-    st: VehicleState, alt_ref_m: float, dalt_dx: float, ref: Reference
-) -> float:
+def climb_rate_command(st: VehicleState, alt_ref_m: float, dalt_dx: float, ref: Reference) -> float:
     """Climb-rate command: path feed-forward plus altitude feedback, within limits."""
     cmd = st.ground_speed_mps * dalt_dx + ref.alt_gain_per_s * (alt_ref_m - st.alt_m)
     return min(max(cmd, -ref.sink_rate_max_mps), ref.climb_rate_mps)

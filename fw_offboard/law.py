@@ -57,9 +57,7 @@ def sigma(s: float, L: float, M: float) -> float:
     return s
 
 
-def thrust_air_n(
-    st: VehicleState, u_dot_wanted: float, af: Airframe, env: Environment
-) -> float:
+def thrust_air_n(st: VehicleState, u_dot_wanted: float, af: Airframe, env: Environment) -> float:
     """Thrust that gives du/dt = ``u_dot_wanted`` in the air under the law's model."""
     lift, drag = lift_drag_n(st.airspeed_mps, st.alpha_rad, af, env)
     a = st.alpha_rad
@@ -70,9 +68,7 @@ def thrust_air_n(
     )
 
 
-def thrust_ground_n(
-    st: VehicleState, u_dot_wanted: float, af: Airframe, env: Environment
-) -> float:
+def thrust_ground_n(st: VehicleState, u_dot_wanted: float, af: Airframe, env: Environment) -> float:
     """Thrust that gives du/dt = ``u_dot_wanted`` rolling on the runway (alpha = theta).
 
     From m x'' = T cos(theta) - D - mu (m g - L - T sin(theta)) and

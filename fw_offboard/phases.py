@@ -56,6 +56,12 @@ def next_phase(phase: Phase, st: VehicleState, time_in_phase_s: float, lim: Phas
 
 #: Phases in which the aircraft is expected on the runway.
 GROUND_PHASES = frozenset(
-    {Phase.TAXI, Phase.ACCELERATION, Phase.ROTATION, Phase.TOUCHDOWN, Phase.GROUND_ROLL,
-     Phase.STOPPED}
+    {
+        Phase.TAXI,
+        Phase.ACCELERATION,
+        Phase.ROTATION,
+        Phase.TOUCHDOWN,
+        Phase.GROUND_ROLL,
+        Phase.STOPPED,
+    }
 )

@@ -31,9 +31,7 @@ class SummaryBuilder:
         self._hold_armed = False
         self.planned_touchdown_x_m: float | None = None
 
-    def observe(
-        self, st: VehicleState, law: LawRecord | None, plant: PlantRecord | None
-    ) -> None:
+    def observe(self, st: VehicleState, law: LawRecord | None, plant: PlantRecord | None) -> None:
         """Take one control step's records."""
         t = st.timestamp_us
         if self.first_t is None:

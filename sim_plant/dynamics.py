@@ -113,8 +113,13 @@ def _air_deriv(y, T: float, inp: PlantInputs, af: Airframe, env: Environment):
     )
 
 
-def _ground_terms(V: float, th: float, q: float, T: float, inp, af, env):
-    """Ground roll: returns (accel along runway, R, friction, lift, drag, tau, va)."""
+def _ground_terms(V: float, th: float, q: float, T: float, inp, af, env, moving: bool):
+    """Ground roll: returns (accel along runway, R, friction, lift, drag, tau, va).
+
+    ``moving`` is fixed for a whole step (the motion at its start): friction then keeps
+    opposing that motion in every RK4 stage, and the step is cut where the speed reaches
+    zero, so friction can stop the aircraft but never push it backwards.
+    """
     va = V + env.headwind_mps
     lift, drag = lift_drag_n(abs(va), th, af, env)
     if va < 0:
@@ -124,13 +129,10 @@ def _ground_terms(V: float, th: float, q: float, T: float, inp, af, env):
     Rp = max(R, 0.0)
     F = T * math.cos(th) - drag
     fmax = af.mu_roll * Rp
-    if V > 0.0 or F > fmax:
+    if moving or fmax < F:
         fric = fmax
         acc = (F - fric) / m
-    elif V < 0.0 or F < -fmax:
-        fric = -fmax
-        acc = (F + fmax) / m
-    else:  # at rest: static friction cancels the forward force
+    else:  # at rest: static friction cancels the forward force (no reverse thrust exists)
         fric = F
         acc = 0.0
     tau = _tau(inp, abs(va), th, q, af, env)
@@ -139,9 +141,9 @@ def _ground_terms(V: float, th: float, q: float, T: float, inp, af, env):
     return acc, R, fric, lift, drag, tau, abs(va)
 
 
-def _ground_deriv(y, T: float, inp: PlantInputs, af: Airframe, env: Environment):
+def _ground_deriv(y, T: float, inp: PlantInputs, af: Airframe, env: Environment, moving: bool):
     _, V, th, q = y
-    acc, *_rest, tau, _va = _ground_terms(V, th, q, T, inp, af, env)
+    acc, *_rest, tau, _va = _ground_terms(V, th, q, T, inp, af, env, moving)
     if th <= 0.0 and q < 0.0:
         q = 0.0
     return (V, acc, q, tau)
@@ -176,7 +178,7 @@ def forces(state: PlantState, inp: PlantInputs, af: Airframe, env: Environment) 
     th, q = state.pitch_rad, state.q_radps
     if state.on_ground:
         V = state.u_mps * math.cos(th) + state.w_mps * math.sin(th)
-        acc, R, fric, lift, drag, tau, va = _ground_terms(V, th, q, T, inp, af, env)
+        acc, R, fric, lift, drag, tau, va = _ground_terms(V, th, q, T, inp, af, env, V > 0.0)
         return Forces(va, th, lift, drag, max(R, 0.0), fric, tau, 0.0, V)
     v, a = _air_relative(state.u_mps, state.w_mps, th, env)
     lift, drag = lift_drag_n(v, a, af, env)
@@ -200,8 +202,11 @@ def normal_force_n(state: PlantState, thrust_n: float, af: Airframe, env: Enviro
     v, a = _air_relative(state.u_mps, state.w_mps, th, env)
     lift, drag = lift_drag_n(v, a, af, env)
     gamma = th - a
-    return lift * math.cos(gamma) - drag * math.sin(gamma) + thrust_n * math.sin(th) - (
-        af.mass_kg * env.g_mps2
+    return (
+        lift * math.cos(gamma)
+        - drag * math.sin(gamma)
+        + thrust_n * math.sin(th)
+        - (af.mass_kg * env.g_mps2)
     )
 
 
@@ -268,19 +273,20 @@ def _ground_step(s: PlantState, T, inp, af, env, dt):
     th0 = s.pitch_rad
     V0 = s.u_mps * math.cos(th0) + s.w_mps * math.sin(th0)
     y0 = (s.x_m, V0, th0, s.q_radps)
+    mv = V0 > 0.0
     if _ground_N(y0, T, af, env) >= 0.0 and V0 > 0.0:  # airborne at once
         return _airborne(y0, af, env), 0.0, _liftoff_event(y0, 0.0, env)
-    y1 = _rk4(_ground_deriv, y0, dt, T, inp, af, env)
+    y1 = _rk4(_ground_deriv, y0, dt, T, inp, af, env, mv)
     if _ground_N(y1, T, af, env) >= 0.0 and y1[1] > 0.0:
         t = _bisect(
-            lambda h: _ground_N(_rk4(_ground_deriv, y0, h, T, inp, af, env), T, af, env) >= 0.0,
+            lambda h: _ground_N(_rk4(_ground_deriv, y0, h, T, inp, af, env, mv), T, af, env) >= 0.0,
             dt,
         )
-        y = _rk4(_ground_deriv, y0, t, T, inp, af, env)
+        y = _rk4(_ground_deriv, y0, t, T, inp, af, env, mv)
         return _airborne(y, af, env), t, _liftoff_event(y, t, env)
     if V0 > 0.0 and y1[1] < 0.0:  # friction stops the roll; it never reverses it
-        t = _bisect(lambda h: _rk4(_ground_deriv, y0, h, T, inp, af, env)[1] <= 0.0, dt)
-        x, _V, th, q = _rk4(_ground_deriv, y0, t, T, inp, af, env)
+        t = _bisect(lambda h: _rk4(_ground_deriv, y0, h, T, inp, af, env, mv)[1] <= 0.0, dt)
+        x, _V, th, q = _rk4(_ground_deriv, y0, t, T, inp, af, env, mv)
         stopped = _clamp_nose((x, 0.0, th, q))
         return _to_state(stopped), t, PlantEvent("stopped", t, x_m=x, pitch_rad=th)
     return _to_state(_clamp_nose(y1)), dt, None

@@ -116,7 +116,9 @@ class EmbeddedLink:
 
 def _describe(kind: str, e) -> str:
     if kind == "touchdown":
-        return f"touchdown at x={e.x_m:.2f} m, sink {e.sink_mps:.3f} m/s, pitch {e.pitch_rad:.3f} rad"
+        return (
+            f"touchdown at x={e.x_m:.2f} m, sink {e.sink_mps:.3f} m/s, pitch {e.pitch_rad:.3f} rad"
+        )
     if kind == "liftoff":
         return f"lift-off at x={e.x_m:.2f} m, airspeed {e.airspeed_mps:.2f} m/s"
     return f"stopped at x={e.x_m:.2f} m"
