@@ -51,11 +51,38 @@ def dynamic_factor(af: Airframe, env: Environment) -> float:
     return 0.5 * env.rho_kgpm3 * af.wing_area_m2
 
 
-def lift_drag_n(airspeed_mps: float, alpha_rad: float, af: Airframe, env: Environment):
+_CONSTANTS: dict[tuple[int, int], tuple] = {}
+
+
+def _aero_constants(af: Airframe, env: Environment) -> tuple[float, float, float, float, float]:
+    # The hot path (four RK4 stages per physics step) reuses these per airframe object.
+    # Keyed by identity, checked by identity: hashing a dataclass each call costs more.
+    entry = _CONSTANTS.get((id(af), id(env)))
+    if entry is None or entry[0] is not af or entry[1] is not env:
+        if len(_CONSTANTS) > 256:
+            _CONSTANTS.clear()
+        consts = (
+            dynamic_factor(af, env),
+            af.cl0,
+            af.cl_alpha_per_rad,
+            af.cl_max,
+            1.0 / (math.pi * af.oswald_e * aspect_ratio(af)),
+        )
+        entry = (af, env, consts)
+        _CONSTANTS[(id(af), id(env))] = entry
+    return entry[2]
+
+
+def lift_drag_n(
+    airspeed_mps: float, alpha_rad: float, af: Airframe, env: Environment
+) -> tuple[float, float]:
     """Lift and drag (N) at an airspeed and angle of attack."""
-    cl = lift_coefficient(alpha_rad, af)
-    qs = dynamic_factor(af, env) * airspeed_mps * airspeed_mps
-    return qs * cl, qs * drag_coefficient(cl, af)
+    k, cl0, cla, clmax, induced = _aero_constants(af, env)
+    cl = cl0 + cla * alpha_rad
+    if not -clmax <= cl <= clmax:
+        cl = lift_coefficient(alpha_rad, af)
+    qs = k * airspeed_mps * airspeed_mps
+    return qs * cl, qs * (af.cd0 + cl * cl * induced)
 
 
 def stall_speed_mps(af: Airframe, env: Environment) -> float:

@@ -101,7 +101,8 @@ def fly_embedded(cfg: Config, out: Path, plots: bool) -> dict[str, Any]:
     from fw_offboard.progress import ProgressBar
     from fw_offboard.runner import run
 
-    log = FlightLogWriter(out, side="embedded", parameters=as_parameters(cfg))
+    # flushes reach the OS (enough for a killed process); fsync only when files are closed
+    log = FlightLogWriter(out, side="embedded", parameters=as_parameters(cfg), fsync=False)
     bar = ProgressBar()
     try:
         result = run(cfg, EmbeddedLink(cfg), log, progress=bar)

@@ -158,7 +158,7 @@ class Setpoint:
 class Sim:
     """Time steps: the physics step is decoupled from the control period."""
 
-    physics_dt_s: float = 0.005
+    physics_dt_s: float = 0.01
     control_dt_s: float = 0.02
 
 

@@ -79,7 +79,7 @@ class StepResult:
     """Outcome of :func:`advance`: the new state, what acted at its end, and the events."""
 
     state: PlantState
-    forces: Forces
+    forces: Forces | None
     events: tuple[PlantEvent, ...]
     thrust_n: float
 
@@ -99,17 +99,24 @@ def _tau(inp: PlantInputs, v: float, alpha: float, q: float, af: Airframe, env: 
 
 def _air_deriv(y, T: float, inp: PlantInputs, af: Airframe, env: Environment):
     _, _, u, w, th, q = y
-    v, a = _air_relative(u, w, th, env)
+    st, ct = math.sin(th), math.cos(th)
+    wind = env.headwind_mps
+    ua, wa = u + wind * ct, w + wind * st
+    v = math.sqrt(ua * ua + wa * wa)
+    if v > V_EPS_MPS:  # sin and cos of alpha straight from the air-relative velocity
+        a, sa, ca = math.atan2(wa, ua), wa / v, ua / v
+    else:
+        a, sa, ca = th, st, ct
     lift, drag = lift_drag_n(v, a, af, env)
-    sa, ca, st, ct = math.sin(a), math.cos(a), math.sin(th), math.cos(th)
     g, m = env.g_mps2, af.mass_kg
+    tau = inp.pitch_accel_radps2 if inp.elevator_rad is None else _tau(inp, v, a, q, af, env)
     return (
         u * ct + w * st,
         u * st - w * ct,
         -q * w - g * st + (lift * sa - drag * ca + T) / m,
         q * u + g * ct - (drag * sa + lift * ca) / m,
         q,
-        _tau(inp, v, a, q, af, env),
+        tau,
     )
 
 
@@ -150,13 +157,17 @@ def _ground_deriv(y, T: float, inp: PlantInputs, af: Airframe, env: Environment,
 
 
 def _rk4(f: Callable, y: tuple, dt: float, *args) -> tuple:
+    h = 0.5 * dt
     k1 = f(y, *args)
-    k2 = f(tuple(a + 0.5 * dt * b for a, b in zip(y, k1, strict=True)), *args)
-    k3 = f(tuple(a + 0.5 * dt * b for a, b in zip(y, k2, strict=True)), *args)
-    k4 = f(tuple(a + dt * b for a, b in zip(y, k3, strict=True)), *args)
+    k2 = f([a + h * b for a, b in zip(y, k1, strict=True)], *args)
+    k3 = f([a + h * b for a, b in zip(y, k2, strict=True)], *args)
+    k4 = f([a + dt * b for a, b in zip(y, k3, strict=True)], *args)
+    c = dt / 6.0
     return tuple(
-        a + dt / 6.0 * (b1 + 2.0 * b2 + 2.0 * b3 + b4)
-        for a, b1, b2, b3, b4 in zip(y, k1, k2, k3, k4, strict=True)
+        [
+            a + c * (b1 + 2.0 * (b2 + b3) + b4)
+            for a, b1, b2, b3, b4 in zip(y, k1, k2, k3, k4, strict=True)
+        ]
     )
 
 
@@ -222,12 +233,19 @@ def _to_state(y_ground) -> PlantState:
 
 
 def advance(
-    state: PlantState, inp: PlantInputs, af: Airframe, env: Environment, dt_s: float
+    state: PlantState,
+    inp: PlantInputs,
+    af: Airframe,
+    env: Environment,
+    dt_s: float,
+    *,
+    with_forces: bool = True,
 ) -> StepResult:
     """Integrate one physics step of ``dt_s`` seconds, locating contact events inside it.
 
-    Thrust is limited to [0, T_max]. Returns the new state, the forces at its end, the
-    events in time order, and the thrust actually applied.
+    Thrust is limited to [0, T_max]. Returns the new state, the forces at its end (None
+    when ``with_forces`` is false, to save the work on intermediate steps), the events in
+    time order, and the thrust actually applied.
     """
     T = min(max(inp.thrust_n, 0.0), af.thrust_max_n)
     events: list[PlantEvent] = []
@@ -248,7 +266,7 @@ def advance(
                 )
             )
         remaining -= used
-    return StepResult(s, forces(s, inp, af, env), tuple(events), T)
+    return StepResult(s, forces(s, inp, af, env) if with_forces else None, tuple(events), T)
 
 
 def _air_step(s: PlantState, T, inp, af, env, dt):

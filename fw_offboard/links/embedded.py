@@ -90,10 +90,13 @@ class EmbeddedLink:
         """Apply ``command`` for one control period and advance the plant."""
         self._inputs = PlantInputs(command.thrust_n, command.pitch_accel_radps2)
         af, env = self.cfg.airframe, self.cfg.environment
-        for _ in range(self.n_sub):
+        for i in range(self.n_sub):
             t0 = self.time_us
-            r = advance(self.state, self._inputs, af, env, self.dt_s)
-            self.state, self._forces, self._thrust_n = r.state, r.forces, r.thrust_n
+            last = i == self.n_sub - 1
+            r = advance(self.state, self._inputs, af, env, self.dt_s, with_forces=last)
+            self.state, self._thrust_n = r.state, r.thrust_n
+            if r.forces is not None:
+                self._forces = r.forces
             self.time_us = t0 + round(self.dt_s * 1e6)
             for e in r.events:
                 ts = t0 + round(e.dt_s * 1e6)
