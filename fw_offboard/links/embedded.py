@@ -73,8 +73,8 @@ class EmbeddedLink:
         self.n_sub = max(1, math.ceil(cfg.sim.control_dt_s / cfg.sim.physics_dt_s - 1e-9))
         self.dt_s = cfg.sim.control_dt_s / self.n_sub
         self._inputs = PlantInputs()
-        self._thrust_n = 0.0
         self._forces = forces(self.state, self._inputs, cfg.airframe, cfg.environment)
+        self._record: PlantRecord | None = None
         self._contacts: list[ContactEvent] = []
         self._events: list[EventRecord] = []
 
@@ -82,19 +82,25 @@ class EmbeddedLink:
         """The plant's state now, measured perfectly."""
         return vehicle_state(self.state, self._forces, self.time_us)
 
-    def plant_record(self) -> PlantRecord:
-        """Truth now, with the inputs the plant applied over the last period."""
-        return plant_record(self.state, self._forces, self._thrust_n, self.time_us)
+    def plant_record(self) -> PlantRecord | None:
+        """Truth at the start of the last period, with the inputs applied over it.
+
+        So a log row holds the state the law saw and the thrust and tau that followed.
+        """
+        return self._record
 
     def send(self, command: Command) -> None:
         """Apply ``command`` for one control period and advance the plant."""
         self._inputs = PlantInputs(command.thrust_n, command.pitch_accel_radps2)
         af, env = self.cfg.airframe, self.cfg.environment
+        start = forces(self.state, self._inputs, af, env)
+        applied = min(max(command.thrust_n, 0.0), af.thrust_max_n)
+        self._record = plant_record(self.state, start, applied, self.time_us)
         for i in range(self.n_sub):
             t0 = self.time_us
             last = i == self.n_sub - 1
             r = advance(self.state, self._inputs, af, env, self.dt_s, with_forces=last)
-            self.state, self._thrust_n = r.state, r.thrust_n
+            self.state = r.state
             if r.forces is not None:
                 self._forces = r.forces
             self.time_us = t0 + round(self.dt_s * 1e6)
