@@ -1,0 +1,495 @@
+"""The edges of the HIL bridge: the SITL TCP server, the HITL serial link, the session loop.
+
+SITL: PX4's ``simulator_mavlink`` is the TCP client, so the bridge listens (127.0.0.1:4560
+by default) and accepts PX4 again whenever it restarts or reconnects; TCP_NODELAY on
+every connection, because lockstep makes each sensor/actuator round trip latency-bound.
+HITL: a serial port (a Pixhawk's USB, 921600 baud by default) in real time, no lockstep.
+
+:class:`SimulatorSession` runs one :class:`~hil.bridge.LockstepBridge` over a link: it
+decodes MAVLink 2 with the project's :class:`~fw_offboard.mavlink.adapter.MavCodec`,
+feeds HIL_ACTUATOR_CONTROLS to the bridge and writes out what each step returns, free-runs
+while no PX4 drives it, sends HEARTBEAT at 1 Hz (wall time) and answers
+MAV_CMD_SET_MESSAGE_INTERVAL for HIL_STATE_QUATERNION with a COMMAND_ACK.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+import select
+import socket
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+from fw_offboard.mavlink.adapter import (
+    MAV_AUTOPILOT_INVALID,
+    MAV_TYPE_FIXED_WING,
+    MavCodec,
+    Message,
+    enum_value,
+    message_id,
+)
+from fw_offboard.records import EventRecord
+from hil.bridge import LockstepBridge, StepOutput
+
+_log = logging.getLogger("fw_hil")
+
+DEFAULT_HOST = "127.0.0.1"
+DEFAULT_PORT = 4560
+DEFAULT_BAUD = 921600
+#: The simulator's MAVLink ids (PX4's simulator_mavlink does not filter on them).
+SIM_SYSTEM_ID = 1
+SIM_COMPONENT_ID = 51
+
+_CMD_SET_MESSAGE_INTERVAL = enum_value("MAV_CMD_SET_MESSAGE_INTERVAL")
+_HIL_STATE_QUATERNION_ID = message_id("HIL_STATE_QUATERNION")
+_RESULT_ACCEPTED = enum_value("MAV_RESULT_ACCEPTED")
+_RESULT_UNSUPPORTED = enum_value("MAV_RESULT_UNSUPPORTED")
+
+
+class EndpointError(ValueError):
+    """A ``--px4`` or ``--serial`` string that cannot be used; the message says why."""
+
+
+@dataclass(frozen=True, slots=True)
+class TcpEndpoint:
+    """Where the SITL server listens."""
+
+    host: str = DEFAULT_HOST
+    port: int = DEFAULT_PORT
+
+
+@dataclass(frozen=True, slots=True)
+class SerialEndpoint:
+    """A HITL serial device and baud rate."""
+
+    device: str
+    baud: int = DEFAULT_BAUD
+
+
+def parse_tcpin(url: str) -> TcpEndpoint:
+    """Parse ``tcpin:HOST:PORT`` (``tcpin::PORT`` or ``tcpin:PORT`` use 127.0.0.1)."""
+    if not url.startswith("tcpin:"):
+        raise EndpointError(f"--px4 {url}: expected tcpin:HOST:PORT (the bridge listens)")
+    rest = url[len("tcpin:") :]
+    host, sep, port_s = rest.rpartition(":")
+    if not sep:
+        host, port_s = "", rest
+    try:
+        port = int(port_s)
+    except ValueError:
+        raise EndpointError(f"--px4 {url}: port {port_s!r} is not a number") from None
+    if not 0 <= port <= 65535:
+        raise EndpointError(f"--px4 {url}: port {port} out of range 0..65535")
+    return TcpEndpoint(host or DEFAULT_HOST, port)
+
+
+def parse_serial(spec: str) -> SerialEndpoint:
+    """Parse ``DEVICE[:BAUD]``, e.g. ``/dev/ttyACM0:921600`` (921600 if omitted)."""
+    device, sep, baud_s = spec.rpartition(":")
+    if not sep or not baud_s.isdigit():
+        device, baud_s = spec, str(DEFAULT_BAUD)
+    if not device:
+        raise EndpointError(f"--serial {spec}: expected DEVICE:BAUD")
+    baud = int(baud_s)
+    if baud <= 0:
+        raise EndpointError(f"--serial {spec}: baud must be > 0")
+    return SerialEndpoint(device, baud)
+
+
+# --- links ------------------------------------------------------------------------------
+
+
+class TcpLink:
+    """One accepted PX4 connection (TCP_NODELAY)."""
+
+    def __init__(self, sock: socket.socket, peer: str) -> None:
+        sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+        sock.setblocking(False)
+        self._sock = sock
+        self.peer = peer
+        self.closed = False
+
+    def fileno(self) -> int:
+        return self._sock.fileno()
+
+    def read(self, timeout_s: float) -> bytes | None:
+        """Bytes received within ``timeout_s`` (b"" if none); None once the peer is gone."""
+        if self.closed:
+            return None
+        try:
+            ready, _, _ = select.select([self._sock], [], [], max(timeout_s, 0.0))
+            if not ready:
+                return b""
+            data = self._sock.recv(65536)
+        except (BlockingIOError, InterruptedError):
+            return b""
+        except OSError:
+            data = b""
+        if not data:
+            self.close()
+            return None
+        return data
+
+    def write(self, data: bytes) -> bool:
+        """Send all of ``data``; False (and closed) if the peer is gone."""
+        if self.closed:
+            return False
+        view = memoryview(data)
+        try:
+            while view:
+                try:
+                    n = self._sock.send(view)
+                except BlockingIOError:
+                    select.select([], [self._sock], [], 1.0)
+                    continue
+                view = view[n:]
+        except OSError:
+            self.close()
+            return False
+        return True
+
+    def close(self) -> None:
+        if not self.closed:
+            self.closed = True
+            with contextlib.suppress(OSError):
+                self._sock.close()
+
+
+class TcpServer:
+    """The listening socket PX4 SITL connects to (port 0 picks a free port).
+
+    Raises
+    ------
+    EndpointError
+        If the address cannot be bound (in use, or not an address of this host).
+    """
+
+    def __init__(self, endpoint: TcpEndpoint) -> None:
+        sock = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+        sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        try:
+            sock.bind((endpoint.host, endpoint.port))
+            sock.listen(1)
+        except OSError as exc:
+            sock.close()
+            raise EndpointError(
+                f"cannot listen on {endpoint.host}:{endpoint.port} ({exc.strerror or exc})"
+            ) from None
+        self._sock = sock
+        self.host, self.port = sock.getsockname()[:2]
+
+    def accept(self, timeout_s: float) -> TcpLink | None:
+        """A new PX4 connection, or None within ``timeout_s``."""
+        try:
+            ready, _, _ = select.select([self._sock], [], [], timeout_s)
+            if not ready:
+                return None
+            conn, addr = self._sock.accept()
+        except OSError:
+            return None
+        return TcpLink(conn, f"{addr[0]}:{addr[1]}")
+
+    def close(self) -> None:
+        self._sock.close()
+
+
+class SerialLink:
+    """A HITL serial port through pyserial (opened on construction).
+
+    Raises
+    ------
+    EndpointError
+        If the device cannot be opened.
+    """
+
+    def __init__(self, endpoint: SerialEndpoint) -> None:
+        import serial  # pyserial; imported here so SITL users need no serial port support
+
+        try:
+            self._port = serial.Serial(endpoint.device, endpoint.baud, timeout=0)
+        except (serial.SerialException, OSError, ValueError) as exc:
+            raise EndpointError(f"--serial {endpoint.device}: cannot open ({exc})") from None
+        self.peer = f"{endpoint.device}@{endpoint.baud}"
+        self.closed = False
+
+    def fileno(self) -> int:
+        return self._port.fileno()
+
+    def read(self, timeout_s: float) -> bytes | None:
+        if self.closed:
+            return None
+        try:
+            ready, _, _ = select.select([self._port], [], [], max(timeout_s, 0.0))
+            if not ready:
+                return b""
+            return bytes(self._port.read(self._port.in_waiting or 1))
+        except (OSError, ValueError):
+            self.close()
+            return None
+
+    def write(self, data: bytes) -> bool:
+        if self.closed:
+            return False
+        try:
+            self._port.write(data)
+        except (OSError, ValueError):
+            self.close()
+            return False
+        return True
+
+    def close(self) -> None:
+        if not self.closed:
+            self.closed = True
+            self._port.close()
+
+
+Link = TcpLink | SerialLink
+
+
+# --- the session ------------------------------------------------------------------------
+
+
+class SimulatorSession:
+    """Serve a bridge over PX4 links until stopped.
+
+    Parameters
+    ----------
+    bridge
+        The lockstep core (its ``lockstep`` flag selects SITL or HITL behaviour).
+    speed
+        Sim seconds per wall second in lockstep (0: as fast as PX4 answers). PX4 SITL must
+        run with the same ``PX4_SIM_SPEED_FACTOR``. Free-run and HITL always run in
+        real time.
+    on_step
+        Called with every :class:`~hil.bridge.StepOutput` (logging).
+    on_event
+        Called with every event (connects, rejects, contacts); also logged.
+    on_frame
+        Called with every raw MAVLink frame sent or received (the .tlog).
+    max_sim_s
+        Stop after this much sim time (None: run until :meth:`stop`).
+    """
+
+    def __init__(
+        self,
+        bridge: LockstepBridge,
+        *,
+        speed: float = 1.0,
+        on_step: Callable[[StepOutput], None] | None = None,
+        on_event: Callable[[EventRecord], None] | None = None,
+        on_frame: Callable[[bytes], None] | None = None,
+        max_sim_s: float | None = None,
+    ) -> None:
+        if speed < 0:
+            raise ValueError(f"speed must be >= 0, got {speed}")
+        self.bridge = bridge
+        self.speed = speed
+        self.codec = MavCodec(SIM_SYSTEM_ID, SIM_COMPONENT_ID)
+        self._on_step = on_step
+        self._on_event = on_event
+        self._on_frame = on_frame
+        self.max_sim_s = max_sim_s
+        self._stop = threading.Event()
+        self._next_heartbeat = 0.0
+        self._anchor: tuple[float, int] | None = None  # (wall s, sim us) of pacing
+
+    def stop(self) -> None:
+        """Ask the loop to end (thread-safe)."""
+        self._stop.set()
+
+    @property
+    def stopped(self) -> bool:
+        return self._stop.is_set() or (
+            self.max_sim_s is not None and self.bridge.time_us >= self.max_sim_s * 1e6
+        )
+
+    # --- SITL ----------------------------------------------------------------------------
+
+    def serve_tcp(self, server: TcpServer) -> None:
+        """Accept PX4 (again and again) and serve it, free-running in between."""
+        _log.info("listening for PX4 on %s:%d", server.host, server.port)
+        next_tick = time.monotonic()
+        while not self.stopped:
+            link = server.accept(0.0)
+            if link is None:
+                # Nobody connected: keep the simulation alive (PX4 boots on our sensors
+                # once it connects; the time base stays monotonic across reconnects).
+                next_tick = self._free_run(None, next_tick, wait_s=0.05)
+                continue
+            self.bridge.on_connect(link.peer)
+            self._flush_events()
+            self._serve_link(link)
+            link.close()
+            self.bridge.on_disconnect()
+            self._flush_events()
+            self._anchor = None
+            next_tick = time.monotonic()
+
+    def _serve_link(self, link: Link) -> None:
+        next_tick = time.monotonic()
+        self._next_heartbeat = 0.0
+        while not self.stopped:
+            self._heartbeat(link)
+            if not self.bridge.in_lockstep or not self.bridge.lockstep:
+                next_tick = self._free_run(link, next_tick, wait_s=0.0)
+                timeout = max(0.0, next_tick - time.monotonic())
+            else:
+                timeout = 0.2
+            data = link.read(timeout)
+            if data is None:
+                return
+            if data and not self._handle_bytes(data, link):
+                return
+
+    def _free_run(self, link: Link | None, next_tick: float, wait_s: float) -> float:
+        """Tick physics at the free-run rate; returns the next tick time."""
+        period = self.bridge.dt_us * 1e-6  # real time: PX4 boots on it, HITL needs it
+        now = time.monotonic()
+        if now < next_tick:
+            if wait_s > 0:
+                time.sleep(min(wait_s, next_tick - now))
+            return next_tick
+        out = self.bridge.free_run_tick()
+        self._emit(out, link)
+        next_tick += period
+        if now - next_tick > 0.5:  # fell far behind (e.g. suspended): do not burst
+            next_tick = now + period
+        return next_tick
+
+    # --- HITL ----------------------------------------------------------------------------
+
+    def serve_serial(self, open_link: Callable[[], SerialLink]) -> None:
+        """Serve a HITL board in real time, reopening the port if it goes away."""
+        while not self.stopped:
+            try:
+                link = open_link()
+            except EndpointError as exc:
+                self._event("WARNING", f"{exc}; retrying in 1 s")
+                time.sleep(1.0)
+                continue
+            self.bridge.on_connect(link.peer)
+            self._flush_events()
+            self._serve_link(link)
+            link.close()
+            self.bridge.on_disconnect()
+            self._flush_events()
+
+    # --- messages ------------------------------------------------------------------------
+
+    def _handle_bytes(self, data: bytes, link: Link) -> bool:
+        bad_before = self.codec.stats.bad_frames
+        for msg in self.codec.decode(data):
+            if self._on_frame is not None:
+                self._on_frame(msg.raw)
+            if not self._handle(msg, link):
+                return False
+        bad = self.codec.stats.bad_frames - bad_before
+        if bad:
+            self._event(
+                "WARNING",
+                f"{bad} malformed frame(s) from PX4 skipped ({self.codec.stats.bad_frames} so far)",
+            )
+        return True
+
+    def _handle(self, msg: Message, link: Link) -> bool:
+        if msg.name == "HIL_ACTUATOR_CONTROLS":
+            if self.bridge.lockstep:
+                self._pace()
+            out = self.bridge.on_actuator_controls(msg["controls"], int(msg["mode"]))
+            if out is not None:
+                return self._emit(out, link)
+            self._flush_events()
+        elif msg.name == "COMMAND_LONG":
+            return self._command(msg, link)
+        return True
+
+    def _command(self, msg: Message, link: Link) -> bool:
+        result = _RESULT_UNSUPPORTED
+        if (
+            msg["command"] == _CMD_SET_MESSAGE_INTERVAL
+            and round(msg["param1"]) == _HIL_STATE_QUATERNION_ID
+        ):
+            self.bridge.set_state_quaternion_interval(msg["param2"])
+            result = _RESULT_ACCEPTED
+            self._event("INFO", f"HIL_STATE_QUATERNION interval set to {msg['param2']:.0f} us")
+        ack = self.codec.encode(
+            "COMMAND_ACK",
+            command=msg["command"],
+            result=result,
+            progress=0,
+            result_param2=0,
+            target_system=msg.src_system,
+            target_component=msg.src_component,
+        )
+        return self._send(ack, link)
+
+    def _pace(self) -> None:
+        """Hold sim time to ``speed`` x wall time (no wait when speed is 0)."""
+        if self.speed <= 0:
+            return
+        now = time.monotonic()
+        if self._anchor is None:
+            self._anchor = (now, self.bridge.time_us)
+            return
+        wall0, sim0 = self._anchor
+        target = wall0 + (self.bridge.time_us - sim0) * 1e-6 / self.speed
+        if target > now:
+            time.sleep(target - now)
+        elif now - target > 1.0:  # PX4 is slower than asked: re-anchor, do not catch up
+            self._anchor = (now, self.bridge.time_us)
+
+    def _emit(self, out: StepOutput, link: Link | None) -> bool:
+        if self._on_step is not None:
+            self._on_step(out)
+        for e in out.events:
+            self._log_event(e)
+        if link is None:
+            return True
+        frames = []
+        if out.state_quaternion is not None:
+            frames.append(
+                self.codec.encode("HIL_STATE_QUATERNION", **out.state_quaternion.mavlink_fields())
+            )
+        if out.gps is not None:
+            frames.append(self.codec.encode("HIL_GPS", **out.gps.mavlink_fields()))
+        # The sensor goes last: it is what releases PX4's lockstep.
+        frames.append(self.codec.encode("HIL_SENSOR", **out.sensor.mavlink_fields()))
+        return self._send(b"".join(frames), link, frames)
+
+    def _send(self, data: bytes, link: Link, frames: list[bytes] | None = None) -> bool:
+        if self._on_frame is not None:
+            for f in frames or [data]:
+                self._on_frame(f)
+        return link.write(data)
+
+    def _heartbeat(self, link: Link) -> None:
+        now = time.monotonic()
+        if now < self._next_heartbeat:
+            return
+        self._next_heartbeat = now + 1.0
+        hb = self.codec.encode(
+            "HEARTBEAT",
+            type=MAV_TYPE_FIXED_WING,
+            autopilot=MAV_AUTOPILOT_INVALID,
+            base_mode=0,
+            custom_mode=0,
+            system_status=enum_value("MAV_STATE_ACTIVE"),
+            mavlink_version=3,
+        )
+        self._send(hb, link)
+
+    def _event(self, level: str, text: str) -> None:
+        self._log_event(EventRecord(self.bridge.time_us, level, text))
+
+    def _flush_events(self) -> None:
+        for e in self.bridge.drain_events():
+            self._log_event(e)
+
+    def _log_event(self, e: EventRecord) -> None:
+        lvl = logging.WARNING if e.level in ("WARNING", "ERR", "ERROR") else logging.INFO
+        _log.log(lvl, "[t=%.3f s] %s", e.timestamp * 1e-6, e.text)
+        if self._on_event is not None:
+            self._on_event(e)
