@@ -1,0 +1,188 @@
+"""``fw-sim``: the bundled plant behind a PX4-like MAVLink face, on PX4 SITL's API ports.
+
+Example::
+
+    fw-sim --scenario takeoff --speed 10 --out runs/sim
+    fw-offboard fly mission --connect udpin:127.0.0.1:14540
+
+Exit status: 0 when the run ends normally (signal, ``--duration``, ``--exit-after-stop``),
+2 on bad arguments, 3 when ``--max-sim-time`` ends it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import ipaddress
+import signal
+import socket
+import sys
+import time
+from pathlib import Path
+
+from fw_offboard.config import ConfigError, load_config
+from fw_offboard.mavlink.adapter import SigningKeyError, load_signing_key
+from sim_plant.px4_shell import PARAMS
+from sim_plant.server import ServerOptions, SimServer, serve
+
+
+class _ArgError(ValueError):
+    pass
+
+
+def parse_hostport(text: str) -> tuple[str, int]:
+    """``HOST:PORT`` -> (host, port), with a one-line error for anything else."""
+    host, sep, port_s = text.rpartition(":")
+    if not sep or not host or not port_s.isdigit() or not 0 < int(port_s) < 65536:
+        raise _ArgError(f"{text!r}: expected HOST:PORT (e.g. 127.0.0.1:14580)")
+    host = host.strip("[]")
+    try:
+        socket.getaddrinfo(host, None, socket.AF_INET, socket.SOCK_DGRAM)
+    except (socket.gaierror, UnicodeError):
+        raise _ArgError(f"{text!r}: unknown host {host!r}") from None
+    return host, int(port_s)
+
+
+def _is_loopback(host: str) -> bool:
+    try:
+        return ipaddress.ip_address(socket.gethostbyname(host)).is_loopback
+    except (OSError, ValueError):
+        return False
+
+
+def _param(text: str) -> tuple[str, float]:
+    name, sep, value = text.partition("=")
+    if not sep or name not in PARAMS:
+        raise _ArgError(
+            f"--param {text!r}: expected NAME=VALUE with a known NAME (e.g. COM_OBL_RC_ACT=4)"
+        )
+    try:
+        v = float(value)
+    except ValueError:
+        raise _ArgError(f"--param {text!r}: value must be a number") from None
+    return name, v
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of ``fw-sim``."""
+    p = argparse.ArgumentParser(
+        prog="fw-sim",
+        description="The bundled fixed-wing plant behind a PX4-like MAVLink face "
+        "(PX4 SITL's API link: listens on 14580, sends to 14540).",
+    )
+    p.add_argument(
+        "--listen", default="127.0.0.1:14580", help="HOST:PORT to bind (default %(default)s)"
+    )
+    p.add_argument(
+        "--target", default="127.0.0.1:14540", help="HOST:PORT to send to (default %(default)s)"
+    )
+    p.add_argument("--gcs", default=None, help="second output HOST:PORT, e.g. 127.0.0.1:14550")
+    p.add_argument("--scenario", choices=("takeoff", "landing"), default="takeoff")
+    p.add_argument("--speed", type=float, default=1.0, help="sim time per wall time (default 1)")
+    p.add_argument("--signing-key", type=Path, default=None, help="file with 64 hex characters")
+    p.add_argument("--out", type=Path, default=None, help="folder for the plant-side logs")
+    p.add_argument("--duration", type=float, default=None, help="stop after S seconds of sim time")
+    p.add_argument("--max-sim-time", type=float, default=3600.0, help="safety limit, sim seconds")
+    p.add_argument(
+        "--exit-after-stop",
+        action="store_true",
+        help="exit once the aircraft has stopped after a touchdown and is disarmed",
+    )
+    p.add_argument("--config", type=Path, default=None, help="TOML config (airframe, sim steps)")
+    p.add_argument(
+        "--set", action="append", default=[], metavar="KEY=VALUE", help="config override"
+    )
+    p.add_argument(
+        "--param", action="append", default=[], metavar="NAME=VALUE", help="initial PX4 parameter"
+    )
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run ``fw-sim``; returns the exit status."""
+    args = build_parser().parse_args(argv)
+    try:
+        listen = parse_hostport(args.listen)
+        target = parse_hostport(args.target)
+        gcs = parse_hostport(args.gcs) if args.gcs else None
+        if not (args.speed > 0 and args.speed < 1e4):
+            raise _ArgError(f"--speed {args.speed}: must be > 0")
+        params = dict(_param(t) for t in args.param)
+        key = load_signing_key(args.signing_key) if args.signing_key else None
+        cfg = load_config(args.config, args.set)
+    except (_ArgError, SigningKeyError, ConfigError) as exc:
+        print(f"fw-sim: error: {exc}", file=sys.stderr)
+        return 2
+    for name, addr in (("--listen", listen), ("--target", target), ("--gcs", gcs)):
+        if addr is not None and not _is_loopback(addr[0]):
+            print(
+                f"fw-sim: warning: {name} {addr[0]} is not a loopback address; "
+                "the sim is reachable from the network",
+                file=sys.stderr,
+            )
+    options = ServerOptions(
+        scenario=args.scenario,
+        target=target,
+        gcs=gcs,
+        speed=args.speed,
+        signing_key=key,
+        out_dir=args.out,
+        duration_s=args.duration,
+        max_sim_time_s=args.max_sim_time,
+        exit_after_stop=args.exit_after_stop,
+        params=params,
+    )
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    try:
+        sock.bind(listen)
+    except OSError as exc:
+        print(f"fw-sim: error: cannot bind {args.listen}: {exc.strerror or exc}", file=sys.stderr)
+        sock.close()
+        return 2
+
+    def _send(frame: bytes, addr: tuple[str, int]) -> None:
+        sock.sendto(frame, addr)
+
+    try:
+        server = SimServer(cfg, options, send=_send)
+    except Exception as exc:  # e.g. the log folder cannot be created
+        print(f"fw-sim: error: {exc}", file=sys.stderr)
+        sock.close()
+        return 2
+
+    stopping = []
+
+    def _on_signal(signum: int, _frame: object) -> None:
+        stopping.append(signum)
+
+    signal.signal(signal.SIGINT, _on_signal)
+    signal.signal(signal.SIGTERM, _on_signal)
+    print(
+        f"fw-sim: {args.scenario} on {listen[0]}:{listen[1]} -> {target[0]}:{target[1]}"
+        + (f" and {gcs[0]}:{gcs[1]}" if gcs else "")
+        + f", speed x{args.speed:g}"
+        + (", signed" if key else ""),
+        flush=True,
+    )
+    wall0 = time.monotonic()
+    reason = "error"
+    try:
+        reason = serve(server, sock, lambda: bool(stopping))
+    finally:
+        server.finished_reason = reason
+        sock.close()
+        files = server.close(time.monotonic() - wall0)
+    c, cs = server.shell.counters, server.codec.stats
+    print(
+        f"fw-sim: stopped ({reason}) at sim t={server.time_us * 1e-6:.2f} s; "
+        f"{server.stats.datagrams} datagrams, {cs.bad_frames} bad frames, "
+        f"{cs.bad_signature} unsigned/badly signed ignored, "
+        f"{c.setpoints_rejected} setpoints rejected, {c.offboard_losses} offboard losses",
+        flush=True,
+    )
+    if files:
+        print(f"fw-sim: logs in {args.out} ({', '.join(p.name for p in files)})", flush=True)
+    return 3 if reason == "max-sim-time" else 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())
