@@ -125,6 +125,7 @@ class BridgeStats:
     actuator_messages: int = 0
     lockstep_steps: int = 0
     free_run_steps: int = 0
+    stall_steps: int = 0
     sensors_sent: int = 0
     gps_sent: int = 0
     state_quaternion_sent: int = 0

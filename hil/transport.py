@@ -271,6 +271,10 @@ class SimulatorSession:
         Called with every raw MAVLink frame sent or received (the .tlog).
     max_sim_s
         Stop after this much sim time (None: run until :meth:`stop`).
+    stall_timeout_s
+        In lockstep, if no actuator message comes for this long (wall), step once anyway
+        and say so: a frame lost on the link would otherwise stall PX4 and the bridge
+        forever, each waiting for the other.
     """
 
     def __init__(
@@ -282,6 +286,7 @@ class SimulatorSession:
         on_event: Callable[[EventRecord], None] | None = None,
         on_frame: Callable[[bytes], None] | None = None,
         max_sim_s: float | None = None,
+        stall_timeout_s: float = 1.0,
     ) -> None:
         if speed < 0:
             raise ValueError(f"speed must be >= 0, got {speed}")
@@ -292,6 +297,8 @@ class SimulatorSession:
         self._on_event = on_event
         self._on_frame = on_frame
         self.max_sim_s = max_sim_s
+        self.stall_timeout_s = stall_timeout_s
+        self._last_actuator_wall = 0.0
         self._stop = threading.Event()
         self._next_heartbeat = 0.0
         self._anchor: tuple[float, int] | None = None  # (wall s, sim us) of pacing
@@ -338,11 +345,23 @@ class SimulatorSession:
                 timeout = max(0.0, next_tick - time.monotonic())
             else:
                 timeout = 0.2
+                if time.monotonic() - self._last_actuator_wall > self.stall_timeout_s:
+                    self._unstall(link)
             data = link.read(timeout)
             if data is None:
                 return
             if data and not self._handle_bytes(data, link):
                 return
+
+    def _unstall(self, link: Link) -> None:
+        self.bridge.stats.stall_steps += 1
+        self._event(
+            "WARNING",
+            f"lockstep stalled: no HIL_ACTUATOR_CONTROLS for {self.stall_timeout_s:g} s; "
+            f"stepping once (stalls so far: {self.bridge.stats.stall_steps})",
+        )
+        self._last_actuator_wall = time.monotonic()
+        self._emit(self.bridge.free_run_tick(), link)
 
     def _free_run(self, link: Link | None, next_tick: float, wait_s: float) -> float:
         """Tick physics at the free-run rate; returns the next tick time."""
@@ -396,6 +415,7 @@ class SimulatorSession:
 
     def _handle(self, msg: Message, link: Link) -> bool:
         if msg.name == "HIL_ACTUATOR_CONTROLS":
+            self._last_actuator_wall = time.monotonic()
             if self.bridge.lockstep:
                 self._pace()
             out = self.bridge.on_actuator_controls(msg["controls"], int(msg["mode"]))
