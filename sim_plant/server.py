@@ -42,7 +42,7 @@ from fw_offboard.records import ContactEvent, EventRecord
 from fw_offboard.state import Command
 from fw_offboard.summary import SummaryBuilder
 from sim_plant.dynamics import PlantInputs, advance, forces
-from sim_plant.px4_shell import SEV_WARNING, Outgoing, Px4Shell
+from sim_plant.px4_shell import PARAMS, SEV_WARNING, Outgoing, Px4Shell
 
 Address = tuple[str, int]
 MAX_PEERS = 8
@@ -161,8 +161,8 @@ class SimServer:
         from fw_offboard.logs.tlog import TlogWriter
 
         params: dict[str, float | int] = dict(as_parameters(self.cfg))
-        for name, value in self.shell.params.items():
-            params[f"px4.{name}"] = value
+        for name, value in self.shell.params.items():  # PX4's own names, as PX4 logs them
+            params[name] = int(value) if PARAMS[name].kind == "i" else float(value)
         self.log = FlightLogWriter(
             out_dir,
             side="plant",
