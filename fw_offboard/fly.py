@@ -16,6 +16,7 @@ logs finished with ``end_reason``); 4 scenario done but the clean end was refuse
 from __future__ import annotations
 
 import argparse
+import gc
 import sys
 from dataclasses import replace
 from pathlib import Path
@@ -174,6 +175,9 @@ def run_fly(
         except LinkLost as exc:
             _err(f"link lost while starting: {exc}")
             return EXIT_LINK_LOST
+        # objects made so far (imports, config) never need collecting: keep the GC's
+        # pauses short in the flight loop (telemetry -> setpoint latency)
+        gc.freeze()
         _err(f"OFFBOARD confirmed; flying {cfg.scenario.name} ({link.mode} at {link.rate_hz:g} Hz)")
         if out is not None:
             log = FlightLogWriter(
@@ -192,6 +196,8 @@ def run_fly(
         clean_end: str | None = None
         if link.lost_reason is not None:
             status = EXIT_LINK_LOST
+        elif result.reason == "interrupted":
+            status = 130
         elif result.completed:
             try:
                 clean_end = link.finish()

@@ -301,10 +301,12 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--target", required=True)
     p.add_argument("--speed", type=float, default=10.0)
     p.add_argument("--scenario", default="takeoff")
+    p.add_argument("--physics-dt", type=float, default=0.005)
     p.add_argument("--port-file", type=Path)
     a = p.parse_args(argv)
     host, port = a.target.split(":")
-    fake = FakeAutopilot((host, int(port)), FakeOptions(scenario=a.scenario, speed=a.speed))
+    opts = FakeOptions(scenario=a.scenario, speed=a.speed, physics_dt_s=a.physics_dt)
+    fake = FakeAutopilot((host, int(port)), opts)
     if a.port_file:
         a.port_file.write_text(str(fake.port))
     with fake:

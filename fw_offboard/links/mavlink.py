@@ -564,6 +564,7 @@ class MavlinkLink:
         self._events: list[EventRecord] = []
         self._last_command: Command | None = None
         self.safe_action: str | None = None
+        self._stale_ok = False  # after an accepted disarm the autopilot may go quiet
 
     # --- time -----------------------------------------------------------------------------
 
@@ -738,7 +739,8 @@ class MavlinkLink:
             self._gcs_heartbeat()
             now = self._wall()
             stale_after = self.wall_timeout_s(self.options.telemetry_timeout_s)
-            if self._last_state is not None and now - self._last_progress_wall > stale_after:
+            stale = now - self._last_progress_wall > stale_after
+            if stale and self._last_state is not None and not self._stale_ok:
                 self._lose(
                     f"telemetry stale: no new state for {now - self._last_progress_wall:.2f} s "
                     f"(timeout {stale_after:.2f} s wall)"
@@ -1006,13 +1008,15 @@ class MavlinkLink:
                 while self._ap_now_ms < t_end:
                     result = self._wait_ack(MAV_CMD_COMPONENT_ARM_DISARM, "disarm", 0.0)
                     if result == MAV_RESULT_ACCEPTED:
+                        # disarmed: no more setpoints; the autopilot (fw-sim
+                        # --exit-after-stop) may go quiet now, which is not a loss
+                        self._streaming, self._stale_ok = False, True
                         ok = self._wait_for(
                             lambda: not self._base_mode & MAV_MODE_FLAG_SAFETY_ARMED,
                             self.options.confirm_timeout_s,
                         )
-                        if ok:
-                            self._streaming = False
-                            return "disarmed on the runway"
+                        seen = "HEARTBEAT confirmed" if ok else "no HEARTBEAT after"
+                        return f"disarmed on the runway (ACK ACCEPTED, {seen})"
                     last = result_name(result)
                     self._wait_for(lambda: False, 0.5)
                 raise MavlinkError(f"disarm not accepted after the stop ({last})")
