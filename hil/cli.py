@@ -98,7 +98,9 @@ def build_parser() -> argparse.ArgumentParser:
         help=f"physics (lockstep) step in seconds (default {HIL_PHYSICS_DT_S})",
     )
     p.add_argument("--max-time", type=float, metavar="S", help="stop after S sim seconds")
-    p.add_argument("-v", "--verbose", action="store_true", help="log every event")
+    p.add_argument(
+        "-v", "--verbose", action="store_true", help="also show other modules' INFO logs"
+    )
     return p
 
 
