@@ -129,6 +129,7 @@ class MavCodec:
             s.link_id = link_id
             s.timestamp = int((max(time.time(), 1420070400) - 1420070400) * 100_000)
             s.allow_unsigned_callback = (lambda _mav, _id: True) if accept_unsigned else None
+            self._mav.check_signature = _timestamp_safe_check(self._mav)
 
     @property
     def source_system(self) -> int:
@@ -176,6 +177,31 @@ class MavCodec:
             self.stats.decoded += 1
         self.stats.rejected_unsigned += sig.reject_count - before[0]
         return out
+
+
+def _timestamp_safe_check(mav: Any) -> Any:
+    """pymavlink's signature check, without its lock-out: a failed check keeps the stream time.
+
+    pymavlink records a stream's timestamp *before* it checks the signature, so one wrongly
+    signed frame with a future timestamp makes every later valid frame of that
+    (link, system, component) stream "old". The MAVLink C library updates the timestamp only
+    after the signature matched; this restores it when the check fails.
+    """
+    check = mav.check_signature
+    stamps = mav.signing.stream_timestamps
+
+    def checked(msgbuf: bytearray, src_system: int, src_component: int) -> bool:
+        key = (msgbuf[-13], src_system, src_component) if len(msgbuf) >= 13 else None
+        before = stamps.get(key)
+        ok = check(msgbuf, src_system, src_component)
+        if not ok and key is not None:
+            if before is None:
+                stamps.pop(key, None)
+            else:
+                stamps[key] = before
+        return ok
+
+    return checked
 
 
 _MSG_IDS: dict[str, int] = {cls.msgname: mid for mid, cls in _mav.mavlink_map.items()}
