@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import datetime as _dt
+import signal
 import sys
 from dataclasses import replace
 from pathlib import Path
@@ -94,29 +95,61 @@ def default_out_dir(scenario: str) -> Path:
     return out
 
 
-def fly_embedded(cfg: Config, out: Path, plots: bool) -> dict[str, Any]:
-    """One embedded run with logs, summary and plots in ``out``."""
+def check_out_dir(out: Path) -> None:
+    """Refuse a path that is a file, or a folder holding a previous run (nothing written)."""
+    if out.exists() and not out.is_dir():
+        raise CliError(f"--out {out}: exists and is not a folder")
+    if out.is_dir() and any(
+        (out / n).exists() for n in ("flight.ulg", "flight.csv", "summary.json")
+    ):
+        raise CliError(f"--out {out}: already holds a run (flight files); choose another folder")
+
+
+def fly_embedded(cfg: Config, out: Path, plots: bool) -> tuple[dict[str, Any], str | None]:
+    """One embedded run with logs, summary and plots in ``out``.
+
+    Returns the summary and, if logging degraded (unwritable folder, full disk), why: the
+    flight itself goes on without its logs.
+    """
     from fw_offboard.links.embedded import EmbeddedLink
+    from fw_offboard.logs.atomic import LogWriteError
     from fw_offboard.logs.flight_log import FlightLogWriter
     from fw_offboard.progress import ProgressBar
     from fw_offboard.runner import run
 
-    # flushes reach the OS (enough for a killed process); fsync only when files are closed
-    log = FlightLogWriter(out, side="embedded", parameters=as_parameters(cfg), fsync=False)
+    degraded: str | None = None
+    try:
+        # flushes reach the OS (enough for a killed process); fsync when files are closed
+        log = FlightLogWriter(out, side="embedded", parameters=as_parameters(cfg), fsync=False)
+    except LogWriteError as exc:
+        log, degraded = None, str(exc)
+        print(f"fw-offboard: warning: logging degraded: {exc}; flying on", file=sys.stderr)
     bar = ProgressBar()
     try:
         result = run(cfg, EmbeddedLink(cfg), log, progress=bar)
     except BaseException:
-        log.abort("run failed")
+        if log is not None:
+            log.abort("run failed")
         raise
     finally:
         bar.close()
-    log.finish(result.summary)
-    if plots:
+    if log is not None:
+        if log.degraded:
+            degraded = log.degraded_reason
+        log.finish(result.summary)
+    if plots and degraded is None:
         from fw_offboard.plots import plot_run
 
         plot_run(out)
-    return result.summary
+    return result.summary, degraded
+
+
+def _sigterm_as_interrupt(_signum: int, _frame: object) -> None:
+    raise KeyboardInterrupt
+
+
+EXIT_DEGRADED = 3
+EXIT_INTERRUPTED = 130
 
 
 _TABLE = (
@@ -161,14 +194,29 @@ def main(argv: list[str] | None = None) -> int:
     """Entry point of ``fw-offboard``."""
     parser = build_parser()
     args = parser.parse_args(argv)
+    previous = signal.signal(signal.SIGTERM, _sigterm_as_interrupt)
+    try:
+        return _dispatch(parser, args)
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+def _dispatch(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
     try:
         if args.command in ("demo", "sim"):
             scenario = "mission" if args.command == "demo" else args.scenario
             cfg = resolve_config(args, scenario)
             out = args.out or default_out_dir(scenario)
-            summary = fly_embedded(cfg, out, plots=not args.no_plots)
+            check_out_dir(out)
+            summary, degraded = fly_embedded(cfg, out, plots=not args.no_plots)
             print(summary_table(summary))
             print(f"  {'output':<22} {out}")
+            if summary.get("end_reason") == "interrupted":
+                print("fw-offboard: interrupted; logs closed", file=sys.stderr)
+                return EXIT_INTERRUPTED
+            if degraded is not None:
+                print(f"fw-offboard: warning: logging degraded: {degraded}", file=sys.stderr)
+                return EXIT_DEGRADED
             return 0 if summary.get("completed") else 1
         if args.command == "fly":
             from fw_offboard import fly as fly_mod

@@ -288,7 +288,10 @@ def _coerce(key: str, annotation: Any, value: Any) -> Any:
 
 
 def apply_overrides(cfg: Config, values: dict[str, Any], prefix: str = "") -> Config:
-    """Return ``cfg`` with nested ``values`` (as from TOML) applied and validated."""
+    """Return ``cfg`` with nested ``values`` (as from TOML) applied (types checked).
+
+    Cross-field checks wait for :func:`validate`, so overrides may be given in any order.
+    """
     hints = typing.get_type_hints(type(cfg))
     changes: dict[str, Any] = {}
     for key, value in values.items():
@@ -302,8 +305,7 @@ def apply_overrides(cfg: Config, values: dict[str, Any], prefix: str = "") -> Co
             changes[key] = apply_overrides(current, value, f"{dotted}.")
         else:
             changes[key] = _coerce(dotted, hints[key], value)
-    out = replace(cfg, **changes)
-    return validate(out) if prefix == "" else out
+    return replace(cfg, **changes)
 
 
 def parse_set(item: str) -> dict[str, Any]:

@@ -20,6 +20,9 @@ from fw_offboard.links import Link, LinkLost
 from fw_offboard.records import EventRecord, Phase
 from fw_offboard.summary import SummaryBuilder
 
+#: How often the log is flushed to the OS (250 steps = 5 s of flight at 50 Hz).
+FLUSH_EVERY_STEPS = 250
+
 
 @dataclass(frozen=True, slots=True)
 class RunResult:
@@ -48,7 +51,9 @@ def run(
     link
         Where states come from and commands go (:class:`~fw_offboard.links.Link`).
     log
-        A flight-log writer with ``write_step``, ``event`` (or None for no files).
+        A flight-log writer with ``write_step``, ``event`` and ``flush`` (or None for no
+        files). A SIGINT (KeyboardInterrupt) ends the run like the others, so the caller
+        can close the log properly.
     clock
         Wall clock in seconds, for the reported wall time only.
     progress
@@ -78,6 +83,8 @@ def run(
                 assert controller.path is not None
                 summary.planned_touchdown_x_m = controller.path.touchdown_x_m
             steps += 1
+            if log is not None and steps % FLUSH_EVERY_STEPS == 0:
+                log.flush()  # a killed process keeps everything up to here
             if controller.done:
                 reason, completed = f"{cfg.scenario.name} complete", True
                 break
@@ -93,6 +100,8 @@ def run(
                     log.event(e)
     except LinkLost as exc:
         reason = str(exc)
+    except KeyboardInterrupt:  # SIGINT, or SIGTERM turned into it by the CLI
+        reason = "interrupted"
     finally:
         for c in link.drain_contacts():
             summary.contact(c)
