@@ -20,8 +20,9 @@ Mode switch
     way, acked as DO_SET_MODE like PX4 does). OFFBOARD is refused (TEMPORARILY_REJECTED and a
     STATUSTEXT) without a setpoint received within COM_OF_LOSS_T.
 Arming (COMPONENT_ARM_DISARM)
-    Preflight checks, each refusal TEMPORARILY_REJECTED with a STATUSTEXT: the land detector
-    must say landed (on the runway and at rest), no failsafe may be active, the mode must
+    Preflight checks, each refusal TEMPORARILY_REJECTED with a STATUSTEXT: the vehicle must
+    be on the runway at rest (ground speed < 0.2 m/s; PX4's land detector alone would not do,
+    it says landed whenever disarmed), no failsafe may be active, the mode must
     allow arming (not AUTO_LAND; OFFBOARD only with a live setpoint stream). Arming when
     armed is ACCEPTED. Disarming in the air needs param2 = 21196 (forced), as PX4. param1
     other than 0 or 1 is TEMPORARILY_REJECTED. No auto-disarm on the ground (PX4's
@@ -612,7 +613,12 @@ class Px4Shell:
         return RESULT_TEMPORARILY_REJECTED
 
     def _arm_refusal(self, now_us: int) -> str | None:
-        if not self.landed:
+        # PX4's land detector says "landed" whenever disarmed, so the preflight check looks
+        # at the vehicle itself: on the runway and not rolling.
+        at_rest = self._plant.on_ground and (
+            self._forces is None or abs(self._forces.ground_speed_mps) < 0.2
+        )
+        if not at_rest:
             return "not landed (on the runway, at rest)"
         if self.failsafe:
             return f"failsafe active ({self.failsafe})"

@@ -144,6 +144,8 @@ def test_arm_refused_while_rolling() -> None:
     sim.run(6.0, sp)
     assert not sim.shell.landed
     sim.push(c.arm(False, force=True))
+    sim.server.run_sim(0.1)  # disarmed: PX4's land detector says landed, yet it still rolls
+    assert sim.shell.landed and sim.server.forces.ground_speed_mps > 1.0
     out = sim.push(c.arm(True))
     assert acks(out, 400) == [TEMP_REJECTED]
 
