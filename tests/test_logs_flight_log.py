@@ -248,7 +248,7 @@ def test_offboard_side_without_plant(tmp_path: Path) -> None:
     log.finish({})
     rows = _csv(tmp_path / "flight.csv")
     assert rows[0]["x_m"] == "" and rows[1]["friction_n"] == ""
-    assert rows[1]["e1"] == repr(law(1).e1)
+    assert float(rows[1]["e1"]) == law(1).e1  # exact round trip (17 digits)
     ulog = ULog(str(tmp_path / "flight.ulg"))
     assert "fw_plant_state" not in {d.name for d in ulog.data_list}
     st = ulog.get_dataset("vehicle_status").data

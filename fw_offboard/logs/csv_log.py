@@ -69,6 +69,12 @@ class CsvLogWriter:
             raise ValueError(f"csv row has {len(values)} values for {len(self.columns)} columns")
         self._writer.writerow(values)
 
+    def write_line(self, line: str) -> None:
+        """Write one already formatted row (ending in ``\\n``), for callers that format
+        their rows themselves because ``csv.writer`` is too slow for them (the flight log,
+        written at every control step). The caller keeps to the columns."""
+        self._out.write(line.encode())
+
     def flush(self) -> None:
         """Flush (and fsync, unless disabled) what was written so far."""
         self._out.flush()

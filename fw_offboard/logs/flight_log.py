@@ -64,6 +64,18 @@ def record_topic_fields(record_type: type) -> tuple[tuple[str, str], ...]:
 
 _PLANT_FIELDS = field_names(PlantRecord)[1:]
 _LAW_FIELDS = field_names(LawRecord)[1:]
+
+
+def _row_format(record_type: type) -> str:
+    # integers as integers; floats with 17 significant digits, which round-trip exactly
+    hints = {f.name: f.type for f in fields(record_type)}
+    return ",".join(
+        "%d" if hints[n] in (int, "int") else "%.17g" for n in field_names(record_type)[1:]
+    )
+
+
+_PLANT_FORMAT = _row_format(PlantRecord)
+_LAW_FORMAT = _row_format(LawRecord)
 #: Columns of ``flight.csv``.
 CSV_COLUMNS: tuple[str, ...] = ("timestamp", *_PLANT_FIELDS, *_LAW_FIELDS)
 
@@ -207,8 +219,8 @@ class FlightLogWriter:
         self._last_ts = [start_timestamp_us] * len(self._ulog.topics)
         self._plant_values = attrgetter(*_PLANT_FIELDS)
         self._law_values = attrgetter(*_LAW_FIELDS)
-        self._no_plant = ("",) * len(_PLANT_FIELDS)
-        self._no_law = ("",) * len(_LAW_FIELDS)
+        self._no_plant_cells = "," * (len(_PLANT_FIELDS) - 1)
+        self._no_law_cells = "," * (len(_LAW_FIELDS) - 1)
         try:
             self._csv = CsvLogWriter(self.csv_path, CSV_COLUMNS, fsync=fsync)
         except OSError:
@@ -249,14 +261,16 @@ class FlightLogWriter:
             if plant is not None:
                 plant_values = self._plant_values(plant)
                 put(self._plant_id, plant.timestamp, plant_values)
+                plant_cells = _PLANT_FORMAT % plant_values
             else:
-                plant_values = self._no_plant
+                plant_cells = self._no_plant_cells
             if law is not None:
                 law_values = self._law_values(law)
                 put(self._law_id, law.timestamp, law_values)
+                law_cells = _LAW_FORMAT % law_values
             else:
-                law_values = self._no_law
-            self._csv.write_row((ts, *plant_values, *law_values))
+                law_cells = self._no_law_cells
+            self._csv.write_line(f"{ts},{plant_cells},{law_cells}\n")
         except OSError as exc:
             self._degrade(exc)
 
