@@ -22,8 +22,9 @@ from fw_offboard.logs.flight_log import FlightLogWriter
 from fw_offboard.runner import run
 
 
-def one_flight(tmp: Path, i: int) -> tuple[float, float]:
+def one_flight(tmp: Path, i: int) -> tuple[float, float, float]:
     cfg = load_config()
+    c0 = time.process_time()
     t0 = time.perf_counter()
     log = FlightLogWriter(
         tmp / f"run{i}", side="embedded", parameters=as_parameters(cfg), fsync=False
@@ -31,7 +32,7 @@ def one_flight(tmp: Path, i: int) -> tuple[float, float]:
     result = run(cfg, EmbeddedLink(cfg), log)
     log.finish(result.summary)
     wall = time.perf_counter() - t0
-    return result.summary["sim_time_s"], wall
+    return result.summary["sim_time_s"], wall, time.process_time() - c0
 
 
 def main() -> int:
@@ -42,11 +43,13 @@ def main() -> int:
         tmp = Path(d)
         runs = [one_flight(tmp, i) for i in range(args.repeat)]
         sim = runs[0][0]
-        walls = [w for _, w in runs]
-        med = statistics.median(walls)
+        walls = [w for _, w, _ in runs]
+        cpus = [c for _, _, c in runs]
+        med, cmed = statistics.median(walls), statistics.median(cpus)
         print(f"mission: {sim:.1f} s of flight, {args.repeat} runs with logging")
         print(f"  wall time   median {med:.3f} s  (min {min(walls):.3f}, max {max(walls):.3f})")
         print(f"  speed-up    median {sim / med:.0f}x real time  (best {sim / min(walls):.0f}x)")
+        print(f"  CPU time    median {cmed:.3f} s  = {sim / cmed:.0f}x real time on one core")
         t0 = time.perf_counter()
         subprocess.run(
             [sys.executable, "-m", "fw_offboard.cli", "demo", "--out", str(tmp / "cli")],

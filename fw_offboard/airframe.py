@@ -54,7 +54,10 @@ def dynamic_factor(af: Airframe, env: Environment) -> float:
 _CONSTANTS: dict[tuple[int, int], tuple] = {}
 
 
-def _aero_constants(af: Airframe, env: Environment) -> tuple[float, float, float, float, float]:
+def aero_constants(
+    af: Airframe, env: Environment
+) -> tuple[float, float, float, float, float, float]:
+    """(K, C_L0, C_La, C_Lmax, 1 / (pi e AR), C_D0) for the hot path of the plant."""
     # The hot path (four RK4 stages per physics step) reuses these per airframe object.
     # Keyed by identity, checked by identity: hashing a dataclass each call costs more.
     entry = _CONSTANTS.get((id(af), id(env)))
@@ -67,6 +70,7 @@ def _aero_constants(af: Airframe, env: Environment) -> tuple[float, float, float
             af.cl_alpha_per_rad,
             af.cl_max,
             1.0 / (math.pi * af.oswald_e * aspect_ratio(af)),
+            af.cd0,
         )
         entry = (af, env, consts)
         _CONSTANTS[(id(af), id(env))] = entry
@@ -77,12 +81,12 @@ def lift_drag_n(
     airspeed_mps: float, alpha_rad: float, af: Airframe, env: Environment
 ) -> tuple[float, float]:
     """Lift and drag (N) at an airspeed and angle of attack."""
-    k, cl0, cla, clmax, induced = _aero_constants(af, env)
+    k, cl0, cla, clmax, induced, cd0 = aero_constants(af, env)
     cl = cl0 + cla * alpha_rad
     if not -clmax <= cl <= clmax:
         cl = lift_coefficient(alpha_rad, af)
     qs = k * airspeed_mps * airspeed_mps
-    return qs * cl, qs * (af.cd0 + cl * cl * induced)
+    return qs * cl, qs * (cd0 + cl * cl * induced)
 
 
 def stall_speed_mps(af: Airframe, env: Environment) -> float:

@@ -12,7 +12,13 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from fw_offboard.airframe import V_EPS_MPS, lift_drag_n, pitch_accel_from_elevator
+from fw_offboard.airframe import (
+    V_EPS_MPS,
+    aero_constants,
+    lift_coefficient,
+    lift_drag_n,
+    pitch_accel_from_elevator,
+)
 from fw_offboard.config import Airframe, Environment
 
 _BISECT_ITERATIONS = 40
@@ -97,7 +103,7 @@ def _tau(inp: PlantInputs, v: float, alpha: float, q: float, af: Airframe, env: 
     return pitch_accel_from_elevator(v, alpha, q, inp.elevator_rad, af, env)
 
 
-def _air_deriv(y, T: float, inp: PlantInputs, af: Airframe, env: Environment):
+def _air_deriv(y, T: float, inp: PlantInputs, af: Airframe, env: Environment, c: tuple):
     _, _, u, w, th, q = y
     st, ct = math.sin(th), math.cos(th)
     wind = env.headwind_mps
@@ -107,7 +113,12 @@ def _air_deriv(y, T: float, inp: PlantInputs, af: Airframe, env: Environment):
         a, sa, ca = math.atan2(wa, ua), wa / v, ua / v
     else:
         a, sa, ca = th, st, ct
-    lift, drag = lift_drag_n(v, a, af, env)
+    k, cl0, cla, clmax, induced, cd0 = c  # lift_drag_n, inlined: four times per step
+    cl = cl0 + cla * a
+    if not -clmax <= cl <= clmax:
+        cl = lift_coefficient(a, af)
+    qs = k * v * v
+    lift, drag = qs * cl, qs * (cd0 + cl * cl * induced)
     g, m = env.g_mps2, af.mass_kg
     tau = inp.pitch_accel_radps2 if inp.elevator_rad is None else _tau(inp, v, a, q, af, env)
     return (
@@ -270,12 +281,13 @@ def advance(
 
 
 def _air_step(s: PlantState, T, inp, af, env, dt):
+    c = aero_constants(af, env)
     y0 = (s.x_m, s.alt_m, s.u_mps, s.w_mps, s.pitch_rad, s.q_radps)
-    y1 = _rk4(_air_deriv, y0, dt, T, inp, af, env)
+    y1 = _rk4(_air_deriv, y0, dt, T, inp, af, env, c)
     if y1[1] >= -_CONTACT_TOL_M:
         return PlantState(*y1, False), dt, None
-    t = _bisect(lambda h: _rk4(_air_deriv, y0, h, T, inp, af, env)[1] < 0.0, dt)
-    x, _h, u, w, th, q = _rk4(_air_deriv, y0, t, T, inp, af, env)
+    t = _bisect(lambda h: _rk4(_air_deriv, y0, h, T, inp, af, env, c)[1] < 0.0, dt)
+    x, _h, u, w, th, q = _rk4(_air_deriv, y0, t, T, inp, af, env, c)
     st, ct = math.sin(th), math.cos(th)
     sink = -(u * st - w * ct)
     V = u * ct + w * st  # horizontal speed kept; the vertical speed is absorbed
