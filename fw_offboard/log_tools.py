@@ -435,7 +435,7 @@ def plot_summary(cols: dict[str, np.ndarray], path: Path, title: str) -> Path:
         axes[1].annotate(
             f"touchdown: sink {td.sink_mps:.3f} m/s",
             (td.time_s, 0.0),
-            xytext=(10, 30),
+            xytext=(-190, 30),
             textcoords="offset points",
             fontsize=8,
             color="C3",
