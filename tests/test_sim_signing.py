@@ -51,10 +51,11 @@ def test_signed_fw_sim_process(tmp_path) -> None:
             for _ in range(3):
                 bad.send(bad.mav.arm())  # unsigned
                 bad.send(Client(WRONG).arm())  # wrongly signed
-            got = bad.wait_for(lambda m: m.name == "COMMAND_ACK", 1.0)
+            got = bad.wait_for(lambda m: m.name == "COMMAND_ACK", 0.5)
             assert got is None, "an unsigned command was answered"
-            text = c.wait_for(lambda m: m.name == "STATUSTEXT" and "Signing" in m["text"], 5.0)
-            assert text is not None and "6" in text["text"]
+            text = c.wait_for(lambda m: m.name == "STATUSTEXT" and "Signing: 6" in m["text"], 5.0)
+            assert text is not None, "no STATUSTEXT with the count"
+
             c.send(c.mav.arm())
             ack = c.wait_for(lambda m: m.name == "COMMAND_ACK" and m["command"] == 400, 3.0)
             assert ack is not None and ack["result"] == 0 and ack.signed

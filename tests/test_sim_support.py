@@ -187,6 +187,8 @@ class UdpClient:
 
     def __init__(self, sim_port: int, client_port: int, key: bytes | None = None) -> None:
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        # fw-sim at x10 sends thousands of datagrams a second: do not drop while not reading
+        self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 8 << 20)
         self.sock.bind(("127.0.0.1", client_port))
         self.sock.settimeout(0.05)
         self.sim = ("127.0.0.1", sim_port)
