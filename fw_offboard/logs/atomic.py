@@ -12,6 +12,7 @@ import contextlib
 import os
 from pathlib import Path
 from types import TracebackType
+from typing import Self
 
 PART_SUFFIX = ".part"
 
@@ -216,5 +217,45 @@ class PartFile:
             return
         if exc_type is None:
             self.commit()
+        else:
+            self.abort()
+
+
+class StreamedFile:
+    """Base of the streamed log writers (ULog, .tlog, CSV): one :class:`PartFile` in
+    ``self._out``, renamed to its final name by :meth:`close`, and context management
+    that closes on success and aborts on an exception."""
+
+    _out: PartFile
+
+    def flush(self) -> None:
+        """Flush (and fsync, unless disabled) what was written so far."""
+        self._out.flush()
+
+    def close(self) -> Path:
+        """Finish the file: rename ``<path>.part`` to its path; returns it. Idempotent.
+
+        Raises
+        ------
+        LogWriteError
+            If the file cannot be finished, or was aborted.
+        """
+        return self._out.commit()
+
+    def abort(self) -> None:
+        """Close without renaming: only ``<path>.part`` remains. Never raises."""
+        self._out.abort()
+
+    def __enter__(self) -> Self:
+        return self
+
+    def __exit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None:
+        if exc_type is None:
+            self.close()
         else:
             self.abort()

@@ -5,9 +5,8 @@ from __future__ import annotations
 import csv
 from collections.abc import Sequence
 from pathlib import Path
-from types import TracebackType
 
-from fw_offboard.logs.atomic import PartFile
+from fw_offboard.logs.atomic import PartFile, StreamedFile
 
 
 class _Utf8Sink:
@@ -20,7 +19,7 @@ class _Utf8Sink:
         self.write = lambda text: part_write(text.encode())
 
 
-class CsvLogWriter:
+class CsvLogWriter(StreamedFile):
     """Stream a CSV file (``<path>.part`` until `close`).
 
     Parameters
@@ -74,35 +73,3 @@ class CsvLogWriter:
         their rows themselves because ``csv.writer`` is too slow for them (the flight log,
         written at every control step). The caller keeps to the columns."""
         self._out.write(line.encode())
-
-    def flush(self) -> None:
-        """Flush (and fsync, unless disabled) what was written so far."""
-        self._out.flush()
-
-    def close(self) -> Path:
-        """Finish the file: rename ``<path>.part`` to `path`; returns `path`. Idempotent.
-
-        Raises
-        ------
-        LogWriteError
-            If the file cannot be finished, or was aborted.
-        """
-        return self._out.commit()
-
-    def abort(self) -> None:
-        """Close without renaming: only ``<path>.part`` remains. Never raises."""
-        self._out.abort()
-
-    def __enter__(self) -> CsvLogWriter:
-        return self
-
-    def __exit__(
-        self,
-        exc_type: type[BaseException] | None,
-        exc: BaseException | None,
-        tb: TracebackType | None,
-    ) -> None:
-        if exc_type is None:
-            self.close()
-        else:
-            self.abort()

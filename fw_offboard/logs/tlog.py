@@ -8,15 +8,14 @@ from __future__ import annotations
 
 import struct
 from pathlib import Path
-from types import TracebackType
 
-from fw_offboard.logs.atomic import PartFile
+from fw_offboard.logs.atomic import PartFile, StreamedFile
 
 _TIME = struct.Struct(">Q")
 _MAVLINK_MAGICS = (0xFE, 0xFD)  # MAVLink 1 and MAVLink 2 start-of-frame bytes
 
 
-class TlogWriter:
+class TlogWriter(StreamedFile):
     """Stream a .tlog file (``<path>.part`` until `close`).
 
     Parameters
@@ -54,35 +53,3 @@ class TlogWriter:
         except struct.error as exc:
             raise ValueError(f"tlog: bad time_us {time_us!r}: {exc}") from None
         self._out.write(stamp + bytes(raw_frame))
-
-    def flush(self) -> None:
-        """Flush (and fsync, unless disabled) what was written so far."""
-        self._out.flush()
-
-    def close(self) -> Path:
-        """Finish the file: rename ``<path>.part`` to `path`; returns `path`. Idempotent.
-
-        Raises
-        ------
-        LogWriteError
-            If the file cannot be finished, or was aborted.
-        """
-        return self._out.commit()
-
-    def abort(self) -> None:
-        """Close without renaming: only ``<path>.part`` remains. Never raises."""
-        self._out.abort()
-
-    def __enter__(self) -> TlogWriter:
-        return self
-
-    def __exit__(
-        self,
-        exc_type: type[BaseException] | None,
-        exc: BaseException | None,
-        tb: TracebackType | None,
-    ) -> None:
-        if exc_type is None:
-            self.close()
-        else:
-            self.abort()

@@ -18,9 +18,8 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from importlib import metadata
 from pathlib import Path
-from types import TracebackType
 
-from fw_offboard.logs.atomic import PartFile
+from fw_offboard.logs.atomic import PartFile, StreamedFile
 
 HEADER_MAGIC = b"ULog\x01\x12\x35"
 FILE_VERSION = 1
@@ -248,7 +247,7 @@ def _encode_char(value: object) -> object:
     return value.encode() if isinstance(value, str) else value
 
 
-class ULogWriter:
+class ULogWriter(StreamedFile):
     """Stream a ULog file: definitions first, then data.
 
     Parameters
@@ -447,21 +446,3 @@ class ULogWriter:
         if not self._out.closed:
             self.begin_data()
         return self._out.commit()
-
-    def abort(self) -> None:
-        """Close without renaming: only ``<path>.part`` remains. Never raises."""
-        self._out.abort()
-
-    def __enter__(self) -> ULogWriter:
-        return self
-
-    def __exit__(
-        self,
-        exc_type: type[BaseException] | None,
-        exc: BaseException | None,
-        tb: TracebackType | None,
-    ) -> None:
-        if exc_type is None:
-            self.close()
-        else:
-            self.abort()
