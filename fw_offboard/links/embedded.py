@@ -112,10 +112,12 @@ class EmbeddedLink:
                 self._events.append(EventRecord(ts, "INFO", _describe(e.kind, e)))
 
     def drain_contacts(self) -> list[ContactEvent]:
+        """The lift-off, touchdown and stop events since the last call (exact times)."""
         out, self._contacts = self._contacts, []
         return out
 
     def drain_events(self) -> list[EventRecord]:
+        """The events to log since the last call."""
         out, self._events = self._events, []
         return out
 

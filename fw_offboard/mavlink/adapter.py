@@ -65,6 +65,7 @@ class Message:
         return self.fields[key]
 
     def get(self, key: str, default: Any = None) -> Any:
+        """A field's value, or ``default`` if the message has no such field."""
         return self.fields.get(key, default)
 
 
@@ -261,4 +262,5 @@ class Transport:
         return fd() if callable(fd) else None
 
     def close(self) -> None:
+        """Close the connection."""
         self._conn.close()
