@@ -535,6 +535,12 @@ class LogClient:
                 os.fsync(fh.fileno())
                 atomic_write_text(side, sidecar_text(entry, ranges))
 
+            def save_now_and_then() -> None:
+                nonlocal saved_at
+                if self.clock() - saved_at > 1.0:
+                    save()
+                    saved_at = self.clock()
+
             try:
                 save()
                 retries = 0
@@ -556,10 +562,8 @@ class LogClient:
                         re_requests += 1
                     asked_up_to = max(asked_up_to, end)
                     before = ranges.total()
-                    self._receive_stream(entry, fh, ranges, end, progress, label)
-                    if self.clock() - saved_at > 1.0:
-                        save()
-                        saved_at = self.clock()
+                    self._receive_stream(entry, fh, ranges, end, progress, label, save_now_and_then)
+                    save_now_and_then()
                     if ranges.total() > before:
                         retries = 0
                     else:
@@ -608,8 +612,12 @@ class LogClient:
         req_end: int,
         progress: Progress | None,
         label: str,
+        tick: Callable[[], None] | None = None,
     ) -> None:
-        """Take LOG_DATA until the requested range ends or the link goes quiet."""
+        """Take LOG_DATA until the requested range ends or the link goes quiet.
+
+        `tick` is called after each batch of messages (the caller saves its sidecar there).
+        """
         last_rx = self.clock()
         size = entry.size_bytes
         while self.clock() - last_rx < self.data_timeout_s:
@@ -629,6 +637,8 @@ class LogClient:
                     done = True
             if progress is not None:
                 progress(ranges.total(), size, label)
+            if tick is not None:
+                tick()
             if done:
                 return
 
