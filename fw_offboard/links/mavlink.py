@@ -424,7 +424,7 @@ class LinkOptions:
     rate_hz: float | None = None
     heartbeat_timeout_wall_s: float = 10.0
     telemetry_timeout_s: float = 0.5
-    min_wall_timeout_s: float = 0.25
+    min_wall_timeout_s: float = 0.5
     stream_before_switch_s: float = 1.0
     confirm_timeout_s: float = 3.0
     ack_timeout_s: float = 1.0
