@@ -458,7 +458,7 @@ def plot_log(path: Path, out_dir: Path) -> list[Path]:
     ``states.png`` (whole run), ``takeoff.png`` / ``landing.png`` (when there is a lift-off /
     touchdown) and ``summary.png``; returns the paths written.
     """
-    from fw_offboard.plots import _draw
+    from fw_offboard.plots import plot_columns
 
     if not Path(path).is_file():
         raise LogToolError(f"{path}: no such file")
@@ -469,18 +469,7 @@ def plot_log(path: Path, out_dir: Path) -> list[Path]:
         raise LogToolError(f"{path}: no {PLANT_TOPIC} data to plot (use log merge first)")
     out_dir.mkdir(parents=True, exist_ok=True)
     stem = Path(path).name.removesuffix(".part").removesuffix(".ulg")
-    written = [out_dir / "states.png"]
-    _draw(cols, f"States and control inputs ({stem})", written[0])
-    t = (cols["timestamp"] - cols["timestamp"][0]) * 1e-6
-    g = np.nan_to_num(cols["on_ground"])
-    up = np.nonzero((g[:-1] > 0.5) & (g[1:] < 0.5))[0]
-    down = np.nonzero((g[:-1] < 0.5) & (g[1:] > 0.5))[0]
-    if len(up):
-        written.append(out_dir / "takeoff.png")
-        _draw(cols, "Take-off", written[-1], (0.0, t[up[0]] + 20.0))
-    if len(down):
-        written.append(out_dir / "landing.png")
-        _draw(cols, "Landing", written[-1], (t[down[0]] - 40.0, t[-1]))
+    written = plot_columns(cols, out_dir, f"States and control inputs ({stem})")
     written.append(plot_summary(cols, out_dir / "summary.png", f"Flight summary ({stem})"))
     return written
 

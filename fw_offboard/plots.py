@@ -96,16 +96,28 @@ def _draw(cols: dict[str, np.ndarray], title: str, path: Path, window=None) -> N
     os.replace(tmp, path)
 
 
-def plot_run(out_dir: Path) -> list[Path]:
-    """Draw the figures of the run in ``out_dir``; returns the PNG paths written.
+def plot_columns(
+    cols: dict[str, np.ndarray], out_dir: Path, title: str = "States and control inputs"
+) -> list[Path]:
+    """Draw the paper-style figures of a run's columns into ``out_dir``.
 
     ``states.png`` covers the whole run; for runs with a touchdown, ``landing.png`` zooms on
     the last 40 s before touchdown to the end, and for runs with a lift-off ``takeoff.png``
-    on the first 20 s after it.
+    on the first 20 s after it. Returns the PNG paths written.
+
+    Parameters
+    ----------
+    cols
+        Columns as in ``flight.csv`` (``timestamp`` in microseconds, the ``fw_plant_state``
+        and ``fw_unified_law`` fields), e.g. from :func:`read_columns`.
+    out_dir
+        Folder to write into.
+    title
+        Title of the whole-run figure.
     """
-    cols = read_columns(Path(out_dir) / "flight.csv")
-    written = [Path(out_dir) / "states.png"]
-    _draw(cols, "States and control inputs", written[0])
+    out_dir = Path(out_dir)
+    written = [out_dir / "states.png"]
+    _draw(cols, title, written[0])
     t = (cols["timestamp"] - cols["timestamp"][0]) * 1e-6
     ground = cols.get("on_ground")
     if ground is not None and len(t) > 1 and not np.all(np.isnan(ground)):
@@ -113,11 +125,15 @@ def plot_run(out_dir: Path) -> list[Path]:
         up = np.nonzero((g[:-1] > 0.5) & (g[1:] < 0.5))[0]
         down = np.nonzero((g[:-1] < 0.5) & (g[1:] > 0.5))[0]
         if len(up):
-            p = Path(out_dir) / "takeoff.png"
-            _draw(cols, "Take-off", p, (0.0, t[up[0]] + 20.0))
-            written.append(p)
+            written.append(out_dir / "takeoff.png")
+            _draw(cols, "Take-off", written[-1], (0.0, t[up[0]] + 20.0))
         if len(down):
-            p = Path(out_dir) / "landing.png"
-            _draw(cols, "Landing", p, (t[down[0]] - 40.0, t[-1]))
-            written.append(p)
+            written.append(out_dir / "landing.png")
+            _draw(cols, "Landing", written[-1], (t[down[0]] - 40.0, t[-1]))
     return written
+
+
+def plot_run(out_dir: Path) -> list[Path]:
+    """Draw the figures of the run in ``out_dir`` from its ``flight.csv`` (see
+    :func:`plot_columns`); returns the PNG paths written."""
+    return plot_columns(read_columns(Path(out_dir) / "flight.csv"), Path(out_dir))
