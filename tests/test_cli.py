@@ -5,6 +5,7 @@ import json
 import subprocess
 import sys
 
+import matplotlib.image
 import pytest
 from pyulog import ULog
 
