@@ -154,8 +154,7 @@ def main(argv: list[str] | None = None) -> int:
     def _on_signal(signum: int, _frame: object) -> None:
         stopping.append(signum)
 
-    signal.signal(signal.SIGINT, _on_signal)
-    signal.signal(signal.SIGTERM, _on_signal)
+    previous = {s: signal.signal(s, _on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
     print(
         f"fw-sim: {args.scenario} on {listen[0]}:{listen[1]} -> {target[0]}:{target[1]}"
         + (f" and {gcs[0]}:{gcs[1]}" if gcs else "")
@@ -171,6 +170,8 @@ def main(argv: list[str] | None = None) -> int:
         server.finished_reason = reason
         sock.close()
         files = server.close(time.monotonic() - wall0)
+        for signum, handler in previous.items():
+            signal.signal(signum, handler)
     c, cs = server.shell.counters, server.codec.stats
     print(
         f"fw-sim: stopped ({reason}) at sim t={server.time_us * 1e-6:.2f} s; "
