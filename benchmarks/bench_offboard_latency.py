@@ -71,6 +71,8 @@ def start_peer(
             "takeoff",
             "--speed",
             str(speed),
+            "--set",
+            f"sim.physics_dt_s={physics_dt_s}",
         ]
         p = subprocess.Popen(
             cmd, cwd=ROOT, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE
@@ -103,7 +105,7 @@ def start_peer(
 
 def bench_one(kind: str, rate_hz: float, speed: float, duration_s: float) -> BenchRow:
     port = free_udp_port()
-    peer, name = start_peer(kind, port, speed, min(0.005, 1.0 / rate_hz))
+    peer, name = start_peer(kind, port, speed, min(0.005, 0.5 / rate_hz))
     try:
         cfg = load_config(sets=["scenario.name=takeoff"])
         cfg = replace(
