@@ -278,6 +278,7 @@ class SimServer:
         """
         self.stats.datagrams += 1
         try:
+            self.codec.reset_parser()  # UDP: a frame never spans datagrams
             messages = self.codec.decode(bytes(data))
         except Exception:  # the codec should not raise; belt and braces
             self.stats.handler_errors += 1

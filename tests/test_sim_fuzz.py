@@ -245,3 +245,13 @@ _SHARED = InProcessSim()
 
 def test_after_hypothesis_still_flies() -> None:
     _restore_and_fly(_SHARED)
+
+
+def test_truncated_datagram_does_not_swallow_the_next() -> None:
+    sim = InProcessSim()
+    sim.server.step()
+    c = sim.client
+    frame = c.arm()
+    for cut in range(1, len(frame)):
+        sim.push(frame[:cut])
+        assert acks(sim.push(c.command(512, 148.0)), 512) == [0], cut

@@ -142,6 +142,16 @@ class MavCodec:
         msg = cls(**values)
         return bytes(msg.pack(self._mav))
 
+    def reset_parser(self) -> None:
+        """Forget any partial frame held from earlier input.
+
+        For datagram transports (UDP), where a frame never spans datagrams: call it before
+        each datagram so that a truncated frame cannot swallow the start of the next one.
+        """
+        self._mav.buf = bytearray()
+        self._mav.buf_index = 0
+        self._mav.expected_length = _mav.HEADER_LEN_V1 + 2
+
     def decode(self, data: bytes) -> list[Message]:
         """All complete messages in ``data`` (which may split or join frames).
 
