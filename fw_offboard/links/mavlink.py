@@ -58,7 +58,6 @@ import time
 from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Literal, Protocol
 
 from fw_offboard.airframe import estimate_of, lift_drag_n
@@ -546,7 +545,6 @@ class MavlinkLink:
         self._landed_state = 0
         self._base_mode = 0
         self._custom_mode = 0
-        self._hb_count = 0
         self._acks: dict[int, int] = {}
         self._last_state_ms: int | None = None
         self._last_state: VehicleState | None = None
@@ -562,7 +560,6 @@ class MavlinkLink:
         self._contacts = ContactTracker(cfg.phases.stop_speed_mps)
         self._pending_contacts: list[ContactEvent] = []
         self._events: list[EventRecord] = []
-        self._last_command: Command | None = None
         self.safe_action: str | None = None
         self._stale_ok = False  # after an accepted disarm the autopilot may go quiet
 
@@ -676,7 +673,6 @@ class MavlinkLink:
             if m.src_component != info.component_id:
                 return False
             self._base_mode, self._custom_mode = int(m["base_mode"]), int(m["custom_mode"])
-            self._hb_count += 1
             if self._monitor and self._custom_mode != OFFBOARD_CUSTOM_MODE:
                 self._lose(f"autopilot left OFFBOARD: now {px4_mode_name(self._custom_mode)}")
             if self._monitor and not self._base_mode & MAV_MODE_FLAG_SAFETY_ARMED:
@@ -1063,7 +1059,6 @@ class MavlinkLink:
         """Send ``command`` as one SET_ATTITUDE_TARGET (nothing once commanding stopped)."""
         if not self._commanding or self.info is None:
             return
-        self._last_command = command
         self._send_setpoint(command)
         if self.latency is not None and self._completed_ns:
             self.latency.add(time.perf_counter_ns() - self._completed_ns)
@@ -1097,15 +1092,6 @@ def _describe(c: ContactEvent) -> str:
     if c.kind == "liftoff":
         return f"lift-off (telemetry) at x={c.x_m:.2f} m, airspeed {c.airspeed_mps:.2f} m/s"
     return f"stopped (telemetry) at x={c.x_m:.2f} m"
-
-
-def signing_key_from(path: Path | None) -> bytes | None:
-    """The signing secret in ``path`` (64 hex characters), or None without a path."""
-    if path is None:
-        return None
-    from fw_offboard.mavlink.adapter import load_signing_key
-
-    return load_signing_key(path)
 
 
 __all__ = [
