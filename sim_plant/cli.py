@@ -80,6 +80,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--speed", type=float, default=1.0, help="sim time per wall time (default 1)")
     p.add_argument("--signing-key", type=Path, default=None, help="file with 64 hex characters")
     p.add_argument("--out", type=Path, default=None, help="folder for the plant-side logs")
+    p.add_argument(
+        "--log-dir",
+        type=Path,
+        default=None,
+        help="folder of finished *.ulg served over MAVLink log download "
+        "(default: the parent of --out)",
+    )
     p.add_argument("--duration", type=float, default=None, help="stop after S seconds of sim time")
     p.add_argument("--max-sim-time", type=float, default=3600.0, help="safety limit, sim seconds")
     p.add_argument(
@@ -126,6 +133,7 @@ def main(argv: list[str] | None = None) -> int:
         speed=args.speed,
         signing_key=key,
         out_dir=args.out,
+        log_dir=args.log_dir,
         duration_s=args.duration,
         max_sim_time_s=args.max_sim_time,
         exit_after_stop=args.exit_after_stop,

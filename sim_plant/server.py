@@ -42,6 +42,7 @@ from fw_offboard.records import ContactEvent, EventRecord
 from fw_offboard.state import Command
 from fw_offboard.summary import SummaryBuilder
 from sim_plant.dynamics import PlantInputs, advance, forces
+from sim_plant.log_server import LogServer
 from sim_plant.px4_shell import PARAMS, SEV_WARNING, Outgoing, Px4Shell
 
 Address = tuple[str, int]
@@ -76,6 +77,9 @@ class ServerOptions:
         Stop once the aircraft has stopped after a touchdown and is disarmed.
     params : dict of str to float
         Initial shell parameters (PX4 names).
+    log_dir : Path or None
+        Folder whose finished ``*.ulg`` files are served over PX4's MAVLink log protocol
+        (default: the parent of ``out_dir``, where earlier runs' folders sit).
     """
 
     scenario: str = "takeoff"
@@ -88,6 +92,12 @@ class ServerOptions:
     max_sim_time_s: float = 3600.0
     exit_after_stop: bool = False
     params: dict[str, float] = field(default_factory=dict)
+    log_dir: Path | None = None
+
+
+#: LOG_DATA messages sent per physics step while a log download streams (90 bytes each):
+#: 20 per 10 ms step is 180 kB/s of sim time.
+LOG_DATA_PER_STEP = 20
 
 
 @dataclass(slots=True)
@@ -153,6 +163,10 @@ class SimServer:
         self.tlog = None
         if options.out_dir is not None:
             self._open_logs(options.out_dir)
+        log_dir = options.log_dir or (
+            Path(options.out_dir).resolve().parent if options.out_dir else None
+        )
+        self.log_server = LogServer(log_dir) if log_dir is not None else None
 
     # --- logs ----------------------------------------------------------------------------
 
@@ -214,6 +228,8 @@ class SimServer:
     def close(self, wall_time_s: float) -> list[Path]:
         """Finish the logs; returns the files written."""
         files: list[Path] = []
+        if self.log_server is not None:
+            self.log_server.close()
         if self.log is not None:
             for _t, level, text in self.shell.drain_events():
                 self.log.event(EventRecord(self.time_us, level, text))
@@ -260,7 +276,8 @@ class SimServer:
             except Exception:  # a field out of range: drop the message, keep flying
                 self.stats.encode_errors += 1
                 continue
-            self._tlog(frame)
+            if m.name != "LOG_DATA":  # a download would copy whole logs into the .tlog
+                self._tlog(frame)
             if self._send_fn is None:
                 continue
             for addr in dests:
@@ -289,6 +306,8 @@ class SimServer:
             self._note_peer(addr)
             try:
                 replies = self.shell.handle(msg, self.time_us)
+                if self.log_server is not None:
+                    replies += [Outgoing(n, f) for n, f in self.log_server.handle(msg)]
             except Exception:
                 self.stats.handler_errors += 1
                 continue
@@ -310,6 +329,8 @@ class SimServer:
         now = self.time_us
         inputs, out = self.shell.step(now, self.state, self.forces)
         self.send(out)
+        if self.log_server is not None and self.log_server.streaming:
+            self.send([Outgoing(n, f) for n, f in self.log_server.pending(LOG_DATA_PER_STEP)])
         af, env = self.cfg.airframe, self.cfg.environment
         if self.shell.frozen:
             self.forces = forces(self.state, PlantInputs(), af, env)
