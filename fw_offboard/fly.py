@@ -148,10 +148,17 @@ def run_fly(
     opts = replace(opts, heartbeat_timeout_wall_s=float(getattr(args, "heartbeat_timeout", 10.0)))
     url = getattr(args, "connect", DEFAULT_URL) or DEFAULT_URL
     out: Path | None = getattr(args, "out", None)
+    if out is None:  # as for the embedded runs: a fresh folder under runs/
+        from fw_offboard.cli import default_out_dir
+
+        out = default_out_dir(cfg.scenario.name)
     tlog = None
-    if out is not None:
+    try:
         out.mkdir(parents=True, exist_ok=True)
         tlog = TlogWriter(out / TLOG_NAME, fsync=False)
+    except OSError as exc:  # the flight goes on without its logs
+        _err(f"warning: logging degraded: {exc}; flying on")
+        out = None
     try:
         link = MavlinkLink(cfg, url, options=opts, signing_key=key, tlog=tlog, latency=latency)
     except ConnectionError as exc:
@@ -180,14 +187,17 @@ def run_fly(
         gc.freeze()
         _err(f"OFFBOARD confirmed; flying {cfg.scenario.name} ({link.mode} at {link.rate_hz:g} Hz)")
         if out is not None:
-            log = FlightLogWriter(
-                out,
-                side="offboard",
-                parameters=as_parameters(cfg),
-                info={"fw_link": url, "fw_setpoint_mode": link.mode},
-                fsync=False,
-                overwrite=True,
-            )
+            try:
+                log = FlightLogWriter(
+                    out,
+                    side="offboard",
+                    parameters=as_parameters(cfg),
+                    info={"fw_link": url, "fw_setpoint_mode": link.mode},
+                    fsync=False,
+                    overwrite=True,
+                )
+            except OSError as exc:  # never stop a flight for its logs
+                _err(f"warning: logging degraded: {exc}; flying on")
         result = run(cfg, link, log)
         for e in link.drain_events():
             if log is not None:
