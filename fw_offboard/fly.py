@@ -16,6 +16,7 @@ logs finished with ``end_reason``); 4 scenario done but the clean end was refuse
 from __future__ import annotations
 
 import argparse
+import contextlib
 import gc
 import sys
 from dataclasses import replace
@@ -153,6 +154,7 @@ def run_fly(
 
         out = default_out_dir(cfg.scenario.name)
     tlog = None
+    created = not out.exists()
     try:
         out.mkdir(parents=True, exist_ok=True)
         tlog = TlogWriter(out / TLOG_NAME, fsync=False)
@@ -163,8 +165,7 @@ def run_fly(
         link = MavlinkLink(cfg, url, options=opts, signing_key=key, tlog=tlog, latency=latency)
     except ConnectionError as exc:
         _err(str(exc))
-        if tlog is not None:
-            tlog.close()
+        _discard(tlog, out, created)
         return EXIT_SETUP
     log = None
     try:
@@ -178,6 +179,9 @@ def run_fly(
             link.start()
         except MavlinkError as exc:
             _err(str(exc))
+            if link.stats.messages_received == 0:  # no autopilot ever answered
+                _discard(tlog, out, created)
+                tlog = None
             return EXIT_SETUP
         except LinkLost as exc:
             _err(f"link lost while starting: {exc}")
@@ -238,6 +242,16 @@ def run_fly(
         link.close()
         if tlog is not None:
             tlog.close()
+
+
+def _discard(tlog: Any, out: Path | None, created: bool) -> None:
+    """Leave nothing behind for a connection that never reached an autopilot."""
+    if tlog is not None:
+        tlog.abort()
+        tlog.part_path.unlink(missing_ok=True)
+    if created and out is not None:
+        with contextlib.suppress(OSError):
+            out.rmdir()  # only if empty
 
 
 def _summary(

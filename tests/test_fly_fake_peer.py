@@ -26,6 +26,12 @@ from fw_offboard.fly import EXIT_LINK_LOST, EXIT_OK, EXIT_SETUP, run_fly  # noqa
 ROOT = Path(__file__).resolve().parents[1]
 
 
+@pytest.fixture(autouse=True)
+def _in_tmp(tmp_path, monkeypatch):
+    # a flight without --out logs to ./runs/: keep that out of the source tree
+    monkeypatch.chdir(tmp_path)
+
+
 def free_udp_port() -> int:
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
         s.bind(("127.0.0.1", 0))
