@@ -30,6 +30,9 @@ def test_demo_writes_and_reads_back(demo_dir):
         "summary.json",
         "takeoff.png",
     ]
+    for png in demo_dir.glob("*.png"):  # real images, of the figure's size
+        image = matplotlib.image.imread(png)
+        assert image.ndim == 3 and image.shape[0] > 800 and image.shape[1] > 600
     summary = json.loads((demo_dir / "summary.json").read_text())
     for key in [
         "scenario",

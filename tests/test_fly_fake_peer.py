@@ -17,6 +17,8 @@ from pathlib import Path
 
 import pytest
 
+from tests.log_checks import check_csv, check_tlog, check_ulog
+
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from fly_fake_autopilot import FakeAutopilot, FakeOptions  # noqa: E402
 
@@ -171,3 +173,6 @@ def test_takeoff_over_the_fake_peer_with_logs(tmp_path, mode):
     assert fake.mode == (4 << 16) | (3 << 24)
     for name in ("flight.ulg", "flight.csv", "flight.tlog"):
         assert (out / name).stat().st_size > 1000
+    check_ulog(out / "flight.ulg", tmp_path)
+    assert check_tlog(out / "flight.tlog") > 100
+    assert check_csv(out / "flight.csv") > 100

@@ -23,6 +23,7 @@ from fw_offboard.config import load_config
 from fw_offboard.links.embedded import EmbeddedLink
 from fw_offboard.mavlink.adapter import MavCodec
 from fw_offboard.runner import run
+from tests.log_checks import check_csv, check_tlog, check_ulog
 
 ROOT = Path(__file__).resolve().parents[1]
 ENV = {**os.environ, "PYTHONPATH": str(ROOT)}
@@ -111,6 +112,10 @@ def test_mission_two_processes_matches_embedded(tmp_path):
     assert mine["setpoint_rate_measured_hz"] >= 49.0
     for name in ("flight.ulg", "flight.csv", "flight.tlog"):
         assert (d2 / name).stat().st_size > 10_000
+    for side in (d1, d2):  # plant side (fw-sim) and offboard side: the real tools read them
+        check_ulog(side / "flight.ulg", tmp_path)
+        assert check_tlog(side / "flight.tlog") > 1000
+        assert check_csv(side / "flight.csv") > 1000
     # the same outcome as the embedded mission (same config), within stated tolerances
     cfg = load_config(sets=["scenario.name=mission"])
     emb = run(cfg, EmbeddedLink(cfg)).summary

@@ -20,6 +20,7 @@ from fw_offboard.config import Config
 from fw_offboard.records import EventRecord
 from hil.bridge import LockstepBridge, StepOutput
 from hil.transport import SimulatorSession, TcpEndpoint, TcpServer
+from tests.log_checks import check_tlog, check_ulog
 from tests.px4_standin import Px4StandIn, StandInReport
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -196,6 +197,8 @@ def test_fw_hil_subprocess_closed_loop_with_logs(tmp_path):
     assert {d.name for d in log.data_list} >= {"fw_plant_state", "vehicle_local_position"}
     assert (out / "hil.tlog").stat().st_size > 1000
     assert (out / "summary.json").exists()
+    check_ulog(out / "flight.ulg", tmp_path)
+    assert check_tlog(out / "hil.tlog") > 100
 
 
 @pytest.mark.parametrize(
