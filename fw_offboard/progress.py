@@ -4,39 +4,56 @@ from __future__ import annotations
 
 import sys
 import time
+from collections.abc import Callable
 from typing import TextIO
 
 
-class ProgressBar:
-    """Draws ``[####    ]  12.3 / 400 s sim  PHASE`` at most every ``interval_s`` of wall time.
+def sim_seconds(done: float, total: float) -> str:
+    """``12.3 / 400 s sim``: the progress of a simulated run."""
+    return f"{done:7.1f} / {total:.0f} s sim"
 
-    Nothing is drawn for runs shorter than ``delay_s``, nor when the stream is not a terminal
-    (unless ``force``), so logs and pipes stay clean.
+
+def megabytes(done: float, total: float) -> str:
+    """``1.234 / 3.400 MB``: the progress of a download."""
+    return f"{done / 1e6:7.3f} / {total / 1e6:.3f} MB"
+
+
+class ProgressBar:
+    """Draws ``[####    ]  12.3 / 400 s sim  LABEL`` at most every ``interval_s`` of wall time.
+
+    Nothing is drawn for work shorter than ``delay_s``, nor when the stream is not a terminal
+    (unless ``force``), so logs and pipes stay clean. ``amount`` formats the numbers
+    (:func:`sim_seconds`, :func:`megabytes`). The last update (done >= total) is always drawn.
     """
 
     def __init__(
         self,
         stream: TextIO = sys.stderr,
         *,
+        amount: Callable[[float, float], str] = sim_seconds,
         delay_s: float = 1.0,
         interval_s: float = 0.2,
         force: bool = False,
     ) -> None:
         self.stream = stream
         self.enabled = force or stream.isatty()
+        self.amount = amount
         self.start = time.monotonic()
         self.last = 0.0
         self.delay_s, self.interval_s = delay_s, interval_s
         self.drawn = False
 
-    def __call__(self, sim_s: float, total_s: float, label: str) -> None:
+    def __call__(self, done: float, total: float, label: str) -> None:
         now = time.monotonic()
-        if not self.enabled or now - self.start < self.delay_s or now - self.last < self.interval_s:
+        final = total > 0 and done >= total
+        if not self.enabled or now - self.start < self.delay_s:
+            return
+        if now - self.last < self.interval_s and not final:
             return
         self.last = now
-        frac = min(max(sim_s / total_s, 0.0), 1.0) if total_s > 0 else 0.0
+        frac = min(max(done / total, 0.0), 1.0) if total > 0 else 0.0
         bar = "#" * int(30 * frac)
-        self.stream.write(f"\r[{bar:<30}] {sim_s:7.1f} / {total_s:.0f} s sim  {label:<14}")
+        self.stream.write(f"\r[{bar:<30}] {self.amount(done, total)}  {label:<14}")
         self.stream.flush()
         self.drawn = True
 
@@ -45,3 +62,4 @@ class ProgressBar:
         if self.drawn:
             self.stream.write("\n")
             self.stream.flush()
+            self.drawn = False

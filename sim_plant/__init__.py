@@ -1,1 +1,2 @@
-"""The bundled plant: longitudinal fixed-wing dynamics with ground contact, and its PX4-like shell."""
+"""The bundled plant: longitudinal fixed-wing dynamics with ground contact, and its
+PX4-like shell."""

@@ -43,6 +43,7 @@ from fw_offboard.mavlink.adapter import (
     Message,
     Transport,
 )
+from fw_offboard.progress import ProgressBar, megabytes
 
 #: Payload bytes per LOG_DATA message.
 LOG_DATA_LEN = 90
@@ -306,34 +307,9 @@ class MavlinkLogLink:
         self.transport.close()
 
 
-class ByteProgress:
+def ByteProgress(stream: TextIO = sys.stderr, *, force: bool = False) -> ProgressBar:  # noqa: N802
     """``[####    ]  1.2 / 3.4 MB  log 3`` on stderr, only on a terminal (unless `force`)."""
-
-    def __init__(self, stream: TextIO = sys.stderr, *, force: bool = False) -> None:
-        self.stream = stream
-        self.enabled = force or stream.isatty()
-        self.last = 0.0
-        self.drawn = False
-
-    def __call__(self, done_bytes: int, total_bytes: int, label: str) -> None:
-        now = time.monotonic()
-        if not self.enabled or (now - self.last < 0.2 and done_bytes < total_bytes):
-            return
-        self.last = now
-        frac = min(max(done_bytes / total_bytes, 0.0), 1.0) if total_bytes > 0 else 1.0
-        bar = "#" * int(30 * frac)
-        self.stream.write(
-            f"\r[{bar:<30}] {done_bytes / 1e6:7.3f} / {total_bytes / 1e6:.3f} MB  {label:<12}"
-        )
-        self.stream.flush()
-        self.drawn = True
-
-    def close(self) -> None:
-        """End the bar's line, if one was drawn."""
-        if self.drawn:
-            self.stream.write("\n")
-            self.stream.flush()
-            self.drawn = False
+    return ProgressBar(stream, amount=megabytes, delay_s=0.0, force=force)
 
 
 Progress = Callable[[int, int, str], None]

@@ -9,7 +9,7 @@ connection strings pymavlink and MAVSDK users write.
 
 from __future__ import annotations
 
-import socket
+import contextlib
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -246,7 +246,7 @@ class Transport:
             self._conn = mavutil.mavlink_connection(
                 device, baud=baud, source_system=255, autoreconnect=True
             )
-        except (OSError, ValueError, socket.error) as exc:
+        except (OSError, ValueError) as exc:
             raise ConnectionError(f"{url}: cannot open ({exc})") from None
         self.url = url
 
@@ -260,10 +260,8 @@ class Transport:
 
     def write(self, data: bytes) -> None:
         """Send bytes (dropped silently when a UDP peer is not known yet)."""
-        try:
+        with contextlib.suppress(OSError):  # ConnectionError is an OSError
             self._conn.write(data)
-        except (OSError, ConnectionError):
-            pass
 
     def fileno(self) -> int | None:
         """The underlying descriptor, for select()."""
