@@ -39,7 +39,9 @@ def free_udp_port() -> int:
         return s.getsockname()[1]
 
 
-def fw_sim(listen: int, target: int, out: Path, *extra: str) -> subprocess.Popen:
+def fw_sim(
+    listen: int, target: int, out: Path, *extra: str, loss_timeout_s: float = 1.0
+) -> subprocess.Popen:
     cmd = [
         sys.executable,
         "-m",
@@ -55,7 +57,7 @@ def fw_sim(listen: int, target: int, out: Path, *extra: str) -> subprocess.Popen
         "--out",
         str(out),
         "--param",
-        "COM_OF_LOSS_T=1.0",
+        f"COM_OF_LOSS_T={loss_timeout_s}",
         *extra,
     ]
     return subprocess.Popen(
@@ -90,7 +92,10 @@ def _reap(*procs: subprocess.Popen) -> None:
 def test_mission_two_processes_matches_embedded(tmp_path):
     d1, d2 = tmp_path / "D1", tmp_path / "D2"
     listen, port = free_udp_port(), free_udp_port()
-    sim = fw_sim(listen, port, d1, "--exit-after-stop")
+    # At x10 PX4's 1 s proof-of-life window is 100 ms of wall time, shorter than a stall of
+    # a loaded 2-core CI machine; this test is about the flight, the kill test below about
+    # the 1 s failsafe, so here the window is 5 s of sim time (0.5 s of wall time).
+    sim = fw_sim(listen, port, d1, "--exit-after-stop", loss_timeout_s=5.0)
     off = fly("mission", port, d2)
     try:
         out, err = off.communicate(timeout=60)
