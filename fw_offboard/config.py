@@ -156,9 +156,15 @@ class Setpoint:
 
 @dataclass(frozen=True, slots=True)
 class Sim:
-    """Time steps: the physics step is decoupled from the control period."""
+    """Time steps: the physics step is decoupled from the control period.
 
-    physics_dt_s: float = 0.01
+    A control period is split into whole physics steps of at most ``physics_dt_s``. The
+    embedded run takes one RK4 step per 50 Hz period by default: its figures agree to 1e-5
+    with 1 ms steps (``docs/model.md``). ``fw-sim`` steps at 5 ms (its ``--dt``) so that its
+    telemetry streams can run at PX4's rates.
+    """
+
+    physics_dt_s: float = 0.02
     control_dt_s: float = 0.02
 
 

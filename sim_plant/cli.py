@@ -94,6 +94,14 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="exit once the aircraft has stopped after a touchdown and is disarmed",
     )
+    p.add_argument(
+        "--dt",
+        type=float,
+        default=0.005,
+        metavar="S",
+        help="physics step in seconds (default 0.005: telemetry streams up to 200 Hz); "
+        "the same as --set sim.physics_dt_s=S",
+    )
     p.add_argument("--config", type=Path, default=None, help="TOML config (airframe, sim steps)")
     p.add_argument(
         "--set", action="append", default=[], metavar="KEY=VALUE", help="config override"
@@ -115,7 +123,7 @@ def main(argv: list[str] | None = None) -> int:
             raise _ArgError(f"--speed {args.speed}: must be > 0")
         params = dict(_param(t) for t in args.param)
         key = load_signing_key(args.signing_key) if args.signing_key else None
-        cfg = load_config(args.config, args.set)
+        cfg = load_config(args.config, [f"sim.physics_dt_s={args.dt}", *args.set])
     except (_ArgError, SigningKeyError, ConfigError) as exc:
         print(f"fw-sim: error: {exc}", file=sys.stderr)
         return 2

@@ -85,3 +85,10 @@ def test_papers_gaussian_setup_runs_and_is_reported():
     assert s["pitch_profile"] == "gaussian"
     assert s["liftoff_airspeed_mps"] is not None
     assert s["max_pitch_on_ground_rad"] > 0.2  # theta_d ~ theta_lim from the start
+
+
+def test_figures_do_not_depend_on_the_physics_step(landing):
+    # the default step (one RK4 step per 50 Hz period) against 4 ms steps
+    fine = fly(load_config(sets=["scenario.name=landing", "sim.physics_dt_s=0.004"]))
+    for key in ("touchdown_sink_mps", "touchdown_pitch_rad", "touchdown_x_m", "final_x_m"):
+        assert fine[key] == pytest.approx(landing[key], rel=1e-5, abs=1e-5), key
