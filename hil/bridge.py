@@ -29,7 +29,6 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 from fw_offboard.config import Config
-from fw_offboard.links.embedded import initial_plant_state, plant_record
 from fw_offboard.records import EventRecord, PlantRecord
 from hil.sensors import (
     GpsSample,
@@ -40,6 +39,7 @@ from hil.sensors import (
     StateQuaternionSample,
 )
 from sim_plant.dynamics import Forces, PlantInputs, PlantState, advance, forces
+from sim_plant.observe import initial_plant_state, plant_record
 
 MODE_FLAG_ARMED = 128
 #: Default HIL physics step: 250 Hz, the IMU rate PX4's SITL expects (IMU_INTEG_RATE 250).

@@ -26,7 +26,6 @@ from pathlib import Path
 from typing import Any
 
 from fw_offboard.config import Config, ConfigError, as_parameters, load_config
-from fw_offboard.links.embedded import vehicle_state
 from fw_offboard.records import EventRecord
 from hil.bridge import HIL_PHYSICS_DT_S, ChannelMap, LockstepBridge, StepOutput
 from hil.sensors import SensorConfig
@@ -38,6 +37,7 @@ from hil.transport import (
     parse_serial,
     parse_tcpin,
 )
+from sim_plant.observe import vehicle_state
 
 EXIT_OK = 0
 EXIT_SETUP = 2

@@ -36,13 +36,13 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from fw_offboard.config import Config, as_parameters
-from fw_offboard.links.embedded import initial_plant_state, plant_record, vehicle_state
 from fw_offboard.mavlink.adapter import MavCodec
 from fw_offboard.records import ContactEvent, EventRecord
 from fw_offboard.state import Command
 from fw_offboard.summary import SummaryBuilder
 from sim_plant.dynamics import PlantInputs, advance, forces
 from sim_plant.log_server import LogServer
+from sim_plant.observe import initial_plant_state, plant_record, vehicle_state
 from sim_plant.px4_shell import PARAMS, SEV_WARNING, Outgoing, Px4Shell
 
 Address = tuple[str, int]

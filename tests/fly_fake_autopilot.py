@@ -34,10 +34,10 @@ if str(ROOT) not in sys.path:
 
 from fw_offboard.airframe import lift_drag_n  # noqa: E402
 from fw_offboard.config import Config  # noqa: E402
-from fw_offboard.links.embedded import initial_plant_state  # noqa: E402
 from fw_offboard.links.mavlink import px4_check_attitude_target  # noqa: E402
 from fw_offboard.mavlink.adapter import MavCodec, message_id  # noqa: E402
 from sim_plant.dynamics import PlantInputs, advance, forces  # noqa: E402
+from sim_plant.observe import initial_plant_state  # noqa: E402
 
 OFFBOARD = 6 << 16
 POSCTL = 3 << 16

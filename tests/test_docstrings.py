@@ -23,6 +23,7 @@ CORE = [
     "fw_offboard.links.embedded",
     "fw_offboard.mavlink.adapter",
     "sim_plant.dynamics",
+    "sim_plant.observe",
 ]
 
 
