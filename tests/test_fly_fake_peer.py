@@ -176,3 +176,73 @@ def test_takeoff_over_the_fake_peer_with_logs(tmp_path, mode):
     check_ulog(out / "flight.ulg", tmp_path)
     assert check_tlog(out / "flight.tlog") > 100
     assert check_csv(out / "flight.csv") > 100
+
+
+def test_garbage_on_the_link_does_not_take_the_flight_down(tmp_path):
+    """Random bytes, truncated and bit-flipped frames, unknown ids and messages from other
+    systems, sent to fw-offboard's port while it flies: the take-off still completes."""
+    import random
+    import threading
+    import time
+
+    from fw_offboard.mavlink.adapter import MavCodec
+
+    port = free_udp_port()
+    rng = random.Random(7)
+    other = MavCodec(42, 1)  # another system: its telemetry must not steer this flight
+    frames = [
+        other.encode(
+            "ATTITUDE",
+            time_boot_ms=1,
+            roll=0.0,
+            pitch=1.0,
+            yaw=0.0,
+            rollspeed=0.0,
+            pitchspeed=2.0,
+            yawspeed=0.0,
+        ),
+        other.encode(
+            "HEARTBEAT",
+            type=6,
+            autopilot=8,
+            base_mode=0,
+            custom_mode=0,
+            system_status=4,
+            mavlink_version=3,
+        ),
+    ]
+    stop, sent = threading.Event(), [0]
+
+    def inject():
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+            while not stop.is_set():
+                kind = rng.randrange(4)
+                valid = rng.choice(frames)
+                if kind == 0:
+                    data = bytes(rng.randrange(256) for _ in range(rng.randrange(1, 300)))
+                elif kind == 1:
+                    data = valid[: rng.randrange(1, len(valid))]
+                elif kind == 2:
+                    b = bytearray(valid)
+                    b[rng.randrange(len(b))] ^= 1 << rng.randrange(8)
+                    data = bytes(b)
+                else:
+                    data = valid
+                s.sendto(data, ("127.0.0.1", port))
+                sent[0] += 1
+                time.sleep(0.0005)
+
+    cfg = _cfg("takeoff", "scenario.hold_time_s=3.0")
+    t = threading.Thread(target=inject, daemon=True)
+    with FakeAutopilot(("127.0.0.1", port), FakeOptions(speed=10)) as fake:
+        t.start()
+        try:
+            rc = run_fly(_args(port, tmp_path / "g"), cfg)
+        finally:
+            stop.set()
+            t.join(timeout=5)
+    assert sent[0] > 1000
+    assert rc == EXIT_OK
+    s = json.loads((tmp_path / "g" / "summary.json").read_text())
+    assert s["completed"] and not s["tail_strike"]
+    assert fake.rejected_setpoints == 0

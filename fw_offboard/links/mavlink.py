@@ -636,17 +636,18 @@ class MavlinkLink:
                 select.select([self._fd], [], [], timeout_s)
             except (OSError, ValueError):
                 time.sleep(min(timeout_s, 0.001))
-        data = self.transport.read()
-        if not data and self._fd is None and timeout_s > 0:
+        msgs = self.transport.read_messages(self.codec)
+        if not msgs and self._fd is None and timeout_s > 0:
             time.sleep(min(timeout_s, 0.0005))
-        while data:
-            msgs = self.codec.decode(data)
-            if self.tlog is not None and msgs:
+        for _ in range(4096):  # drain what is queued, bounded against a flood
+            if not msgs:
+                break
+            if self.tlog is not None:
                 t_us = time.time_ns() // 1000
                 for m in msgs:
                     self.tlog.write(m.raw, t_us)
             self._queue.extend(msgs)
-            data = self.transport.read()
+            msgs = self.transport.read_messages(self.codec)
 
     def _handle(self, m: Message) -> bool:
         """Take one message; True when it completed a state."""

@@ -283,17 +283,15 @@ class MavlinkLogLink:
         deadline = time.monotonic() + timeout_s
         fd = self.transport.fileno()
         while True:
-            data = self.transport.read()
-            if data:
-                msgs = self.codec.decode(data)
+            msgs = self.transport.read_messages(self.codec)
+            if msgs:
                 # drain what else is queued, so bursts are taken in one go
                 for _ in range(256):
-                    more = self.transport.read()
+                    more = self.transport.read_messages(self.codec)
                     if not more:
                         break
-                    msgs += self.codec.decode(more)
-                if msgs:
-                    return msgs
+                    msgs += more
+                return msgs
             left = deadline - time.monotonic()
             if left <= 0:
                 return []

@@ -249,6 +249,8 @@ class Transport:
         except (OSError, ValueError) as exc:
             raise ConnectionError(f"{url}: cannot open ({exc})") from None
         self.url = url
+        #: UDP carries whole frames per datagram; streams (TCP, serial) may split them.
+        self.datagram = url.split(":", 1)[0] in ("udp", "udpin", "udpout", "udpbcast")
 
     def read(self) -> bytes:
         """Bytes available now (possibly empty); never blocks for long."""
@@ -257,6 +259,19 @@ class Transport:
         except (OSError, ConnectionError):
             return b""
         return bytes(data or b"")
+
+    def read_messages(self, codec: MavCodec) -> list[Message]:
+        """Read what is available now and decode it with ``codec``.
+
+        On a datagram transport the parser restarts for every datagram, so a truncated or
+        corrupt datagram cannot swallow the frame in the next one.
+        """
+        data = self.read()
+        if not data:
+            return []
+        if self.datagram:
+            codec.reset_parser()
+        return codec.decode(data)
 
     def write(self, data: bytes) -> None:
         """Send bytes (dropped silently when a UDP peer is not known yet)."""
