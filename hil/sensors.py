@@ -25,6 +25,7 @@ import random
 from dataclasses import dataclass
 
 from fw_offboard.config import Environment
+from fw_offboard.px4 import quaternion_from_pitch
 from sim_plant.dynamics import Forces, PlantState
 
 #: HIL_SENSOR ``fields_updated`` groups; PX4 takes a group only when all its bits are set.
@@ -257,11 +258,8 @@ def specific_force_frd(truth: PlantTruth, mass_kg: float) -> Vec3:
     return (fx / mass_kg, 0.0, fz / mass_kg)
 
 
-def attitude_quaternion(pitch_rad: float, heading_rad: float) -> tuple[float, float, float, float]:
-    """Body FRD to NED, Hamilton (w, x, y, z): yaw = heading, then pitch; roll 0."""
-    cz, sz = math.cos(heading_rad / 2.0), math.sin(heading_rad / 2.0)
-    cy, sy = math.cos(pitch_rad / 2.0), math.sin(pitch_rad / 2.0)
-    return (cz * cy, -sz * sy, cz * sy, sz * cy)
+#: Body FRD to NED, Hamilton (w, x, y, z): yaw = heading, then pitch; roll 0.
+attitude_quaternion = quaternion_from_pitch
 
 
 def ned_to_body(v_ned: Vec3, pitch_rad: float, heading_rad: float) -> Vec3:

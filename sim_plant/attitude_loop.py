@@ -23,6 +23,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from fw_offboard.px4 import pitch_from_quaternion
+
 
 @dataclass(frozen=True, slots=True)
 class AttitudeLoopGains:
@@ -86,16 +88,6 @@ def pitch_accel_from_attitude(
     return pitch_accel_from_rate(
         pitch_rate_setpoint(pitch_sp_rad, pitch_rad, gains), q_radps, gains
     )
-
-
-def pitch_from_quaternion(w: float, x: float, y: float, z: float) -> float:
-    """Pitch (rad) of a body FRD -> NED quaternion: asin(2 (w y - z x)), clamped to +-pi/2."""
-    return math.asin(_clamp(2.0 * (w * y - z * x), -1.0, 1.0))
-
-
-def quaternion_from_pitch(pitch_rad: float) -> tuple[float, float, float, float]:
-    """The (w, x, y, z) quaternion of a pure pitch, zero roll and heading north."""
-    return (math.cos(0.5 * pitch_rad), 0.0, math.sin(0.5 * pitch_rad), 0.0)
 
 
 @dataclass(frozen=True, slots=True)

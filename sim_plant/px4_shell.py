@@ -70,6 +70,21 @@ from typing import Any
 from fw_offboard.airframe import lift_drag_n, stall_speed_mps, trim_alpha_rad
 from fw_offboard.config import Config
 from fw_offboard.mavlink.adapter import Message
+
+# --- MAVLink numbers (common.xml), as PX4 uses them ------------------------------------
+from fw_offboard.px4 import (  # PX4 mode numbers, kept in one place
+    MAIN_ACRO,
+    MAIN_ALTCTL,
+    MAIN_AUTO,
+    MAIN_MANUAL,
+    MAIN_OFFBOARD,
+    MAIN_POSCTL,
+    MAIN_STABILIZED,
+    SUB_AUTO_LAND,
+    SUB_AUTO_LOITER,
+    custom_mode,
+    unpack_custom_mode,
+)
 from sim_plant.attitude_loop import (
     AttitudeLoopGains,
     AttitudeTarget,
@@ -87,17 +102,6 @@ from sim_plant.telemetry import (
     TelemetryInput,
     builders,
 )
-
-# --- MAVLink numbers (common.xml), as PX4 uses them ------------------------------------
-
-MAIN_MANUAL = 1
-MAIN_ALTCTL = 2
-MAIN_POSCTL = 3
-MAIN_AUTO = 4
-MAIN_ACRO = 5
-MAIN_OFFBOARD = 6
-MAIN_STABILIZED = 7
-SUB_AUTO_TAKEOFF, SUB_AUTO_LOITER, SUB_AUTO_MISSION, SUB_AUTO_RTL, SUB_AUTO_LAND = 2, 3, 4, 5, 6
 
 MODE_FLAG_CUSTOM = 1
 MODE_FLAG_AUTO = 4
@@ -153,16 +157,6 @@ CAPABILITIES = (
 # Message ids the shell answers REQUEST_MESSAGE for, besides the streams.
 _MSG_AUTOPILOT_VERSION = 148
 _MSG_MESSAGE_INTERVAL = 244
-
-
-def custom_mode(main: int, sub: int = 0) -> int:
-    """PX4's packed custom_mode: ``main << 16 | sub << 24``."""
-    return ((main & 0xFF) << 16) | ((sub & 0xFF) << 24)
-
-
-def unpack_custom_mode(value: int) -> tuple[int, int]:
-    """(main, sub) of a packed custom_mode."""
-    return (value >> 16) & 0xFF, (value >> 24) & 0xFF
 
 
 OFFBOARD = (MAIN_OFFBOARD, 0)

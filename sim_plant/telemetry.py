@@ -17,7 +17,8 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
-from sim_plant.attitude_loop import AttitudeTarget, quaternion_from_pitch
+from fw_offboard.px4 import quaternion_from_pitch
+from sim_plant.attitude_loop import AttitudeTarget
 from sim_plant.dynamics import Forces, PlantState
 
 EARTH_RADIUS_M = 6_371_000.0

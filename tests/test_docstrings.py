@@ -22,6 +22,7 @@ CORE = [
     "fw_offboard.state",
     "fw_offboard.links.embedded",
     "fw_offboard.mavlink.adapter",
+    "fw_offboard.px4",
     "sim_plant.dynamics",
     "sim_plant.observe",
 ]

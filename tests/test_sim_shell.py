@@ -8,14 +8,17 @@ import struct
 import pytest
 from test_sim_support import LOITER_MODE, OFFBOARD_MODE, Client, InProcessSim, acks
 
+from fw_offboard.px4 import (
+    custom_mode,
+    pitch_from_quaternion,
+    quaternion_from_pitch,
+    unpack_custom_mode,
+)
 from sim_plant.attitude_loop import (
     AttitudeLoopGains,
     pitch_accel_from_attitude,
     pitch_accel_from_rate,
-    pitch_from_quaternion,
-    quaternion_from_pitch,
 )
-from sim_plant.px4_shell import custom_mode, unpack_custom_mode
 from sim_plant.server import ServerOptions
 from sim_plant.telemetry import LandDetector, LandDetectorParams, StreamRates
 

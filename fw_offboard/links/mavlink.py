@@ -60,6 +60,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Literal, Protocol
 
+from fw_offboard import px4
 from fw_offboard.airframe import estimate_of, lift_drag_n
 from fw_offboard.config import Config
 from fw_offboard.links import LinkLost
@@ -89,11 +90,10 @@ ATTITUDE_IGNORE = 128
 RATES_TYPE_MASK = ATTITUDE_IGNORE
 ATTITUDE_TYPE_MASK = ROLL_RATE_IGNORE | PITCH_RATE_IGNORE | YAW_RATE_IGNORE
 
-# PX4 custom_mode = main << 16 | sub << 24 (px4_custom_mode.h)
-PX4_MAIN_AUTO = 4
-PX4_MAIN_OFFBOARD = 6
-PX4_SUB_AUTO_LOITER = 3
-OFFBOARD_CUSTOM_MODE = PX4_MAIN_OFFBOARD << 16  # 393216
+PX4_MAIN_AUTO = px4.MAIN_AUTO
+PX4_MAIN_OFFBOARD = px4.MAIN_OFFBOARD
+PX4_SUB_AUTO_LOITER = px4.SUB_AUTO_LOITER
+OFFBOARD_CUSTOM_MODE = px4.OFFBOARD_CUSTOM_MODE  # 393216
 
 MAV_MODE_FLAG_CUSTOM_MODE_ENABLED = 1
 MAV_MODE_FLAG_SAFETY_ARMED = 128
@@ -118,31 +118,6 @@ MAV_CMD_SET_MESSAGE_INTERVAL = 511
 #: Setpoints with thrust 0 sent before stopping when a loss happens on the ground.
 SAFE_BURST = 3
 
-_MAIN_MODES = {
-    1: "MANUAL",
-    2: "ALTCTL",
-    3: "POSCTL",
-    4: "AUTO",
-    5: "ACRO",
-    6: "OFFBOARD",
-    7: "STABILIZED",
-    8: "RATTITUDE",
-    9: "SIMPLE",
-    10: "TERMINATION",
-    11: "ALTITUDE_CRUISE",
-}
-_AUTO_SUB_MODES = {
-    1: "READY",
-    2: "TAKEOFF",
-    3: "LOITER",
-    4: "MISSION",
-    5: "RTL",
-    6: "LAND",
-    8: "FOLLOW_TARGET",
-    9: "PRECLAND",
-    10: "VTOL_TAKEOFF",
-}
-_POSCTL_SUB_MODES = {1: "ORBIT", 2: "SLOW"}
 _SEVERITY_LEVELS = ("EMERG", "ALERT", "CRIT", "ERR", "WARNING", "NOTICE", "INFO", "DEBUG")
 
 
@@ -156,21 +131,8 @@ class MavlinkError(RuntimeError):
 # --- pure cores ---------------------------------------------------------------------------
 
 
-def px4_custom_mode(main_mode: int, sub_mode: int = 0) -> int:
-    """PX4's HEARTBEAT ``custom_mode`` word for a main and sub mode."""
-    return (main_mode << 16) | (sub_mode << 24)
-
-
-def px4_mode_name(custom_mode: int) -> str:
-    """A readable PX4 mode name, e.g. ``"OFFBOARD"``, ``"AUTO_LOITER"``, ``"MANUAL"``."""
-    main = (custom_mode >> 16) & 0xFF
-    sub = (custom_mode >> 24) & 0xFF
-    name = _MAIN_MODES.get(main, f"MODE_{main}")
-    if main == PX4_MAIN_AUTO:
-        return f"AUTO_{_AUTO_SUB_MODES.get(sub, str(sub))}"
-    if main == 3 and sub in _POSCTL_SUB_MODES:
-        return f"POSCTL_{_POSCTL_SUB_MODES[sub]}"
-    return name
+px4_custom_mode = px4.custom_mode
+px4_mode_name = px4.mode_name
 
 
 def result_name(result: int) -> str:
@@ -215,10 +177,8 @@ def attitude_target(command: Command, mode: Literal["rates", "attitude"]) -> Att
     """
     thrust = min(max(_finite(command.throttle), 0.0), 1.0)
     if mode == "attitude":
-        half = 0.5 * _finite(command.pitch_sp_rad)
-        return AttitudeTarget(
-            ATTITUDE_TYPE_MASK, (math.cos(half), 0.0, math.sin(half), 0.0), 0.0, 0.0, 0.0, thrust
-        )
+        q = px4.quaternion_from_pitch(_finite(command.pitch_sp_rad))
+        return AttitudeTarget(ATTITUDE_TYPE_MASK, q, 0.0, 0.0, 0.0, thrust)
     if mode != "rates":
         raise ValueError(f"setpoint mode must be 'rates' or 'attitude', got {mode!r}")
     rate = _finite(command.pitch_rate_sp_radps)

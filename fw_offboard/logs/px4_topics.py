@@ -14,6 +14,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from fw_offboard.px4 import quaternion_from_pitch
 from fw_offboard.state import Command, VehicleState
 
 # vehicle_status constants (PX4 VehicleStatus.msg).
@@ -144,10 +145,8 @@ PX4_TOPICS: tuple[TopicDefinition, ...] = (
 )
 
 
-def pitch_to_quaternion(pitch_rad: float) -> tuple[float, float, float, float]:
-    """FRD->NED quaternion (w, x, y, z) of a pitch angle with zero roll and yaw."""
-    half = 0.5 * pitch_rad
-    return (math.cos(half), 0.0, math.sin(half), 0.0)
+#: FRD->NED quaternion (w, x, y, z) of a pitch angle with zero roll and yaw.
+pitch_to_quaternion = quaternion_from_pitch
 
 
 def local_position_row(v: VehicleState) -> tuple:
