@@ -74,6 +74,7 @@ def test_plant_and_bridge_do_not_import_the_controller(pkg):
 
 
 PURE = [
+    "fw_offboard/px4.py",
     "fw_offboard/airframe.py",
     "fw_offboard/law.py",
     "fw_offboard/reference.py",
