@@ -87,7 +87,13 @@ def test_demo_writes_and_reads_back(demo_dir):
     i = len(rows) // 2
     assert plant["alt_m"][i] == pytest.approx(float(rows[i]["alt_m"]), rel=1e-6, abs=1e-6)
     lpos = topics["vehicle_local_position"].data
-    assert lpos["z"][i] == pytest.approx(-plant["alt_m"][i], abs=1e-5)
+    j = list(plant["timestamp"]).index(lpos["timestamp"][len(lpos["timestamp"]) // 2])
+    assert lpos["z"][len(lpos["timestamp"]) // 2] == pytest.approx(-plant["alt_m"][j], abs=1e-5)
+    # PX4's logger rates: local position at 10 Hz, rate setpoints at 50 Hz
+    duration_s = (law["timestamp"][-1] - law["timestamp"][0]) * 1e-6
+    assert len(lpos["timestamp"]) == pytest.approx(10 * duration_s, rel=0.02)
+    n_rates = len(topics["vehicle_rates_setpoint"].data["timestamp"])
+    assert n_rates == pytest.approx(50 * duration_s, rel=0.02)
     assert ulog.msg_info_dict["sys_name"] == "fw-offboard"
     assert "law_k_T" in ulog.initial_parameters
     texts = [m.message for m in ulog.logged_messages]

@@ -113,7 +113,8 @@ def test_dropped_chunks_are_requested_again(log_dir: Path, tmp_path: Path) -> No
         r = c.download(entry, tmp_path / "dl")
     finally:
         ap.stop()
-    assert ap.dropped > 200
+    chunks = -(-(log_dir / "2024-01-02" / "flight.ulg").stat().st_size // 90)
+    assert ap.dropped == len(range(5, chunks, 33)) > 100  # every 33rd chunk, once each
     assert r.complete and r.re_requests >= 1
     assert r.path.read_bytes() == (log_dir / "2024-01-02" / "flight.ulg").read_bytes()
 

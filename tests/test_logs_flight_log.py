@@ -96,6 +96,8 @@ N = 5
 
 
 def _run(out: Path, side: str = "embedded", **kw: object) -> FlightLogWriter:
+    # every step into every topic here; PX4's logger intervals have a test of their own
+    kw.setdefault("px4_intervals_us", {})
     log = FlightLogWriter(out, side=side, parameters={"FW_T_MAX": 20.0, "FW_MODE": 2}, **kw)
     for k in range(N):
         log.write_step(vehicle(k), command(k), plant(k), law(k))
@@ -257,7 +259,7 @@ def test_offboard_side_without_plant(tmp_path: Path) -> None:
 
 
 def test_nonmonotonic_samples_dropped_from_ulog(tmp_path: Path) -> None:
-    log = FlightLogWriter(tmp_path, side="embedded", parameters={})
+    log = FlightLogWriter(tmp_path, side="embedded", parameters={}, px4_intervals_us={})
     for k in (0, 2, 1, 3):
         log.write_step(vehicle(k), None, None, None)
     assert log.nonmonotonic_dropped == 5  # five vehicle topics at the step back in time
@@ -350,3 +352,23 @@ def test_quaternion_rotates_nose_up() -> None:
     ned = nose + w * t + np.cross(u, t)
     np.testing.assert_allclose(ned, [math.cos(th), 0.0, -math.sin(th)], atol=1e-12)
     assert w * w + x * x + y * y + z * z == pytest.approx(1.0)
+
+
+def test_px4_topics_at_px4_logger_intervals(tmp_path: Path) -> None:
+    log = FlightLogWriter(tmp_path, side="embedded", parameters={})
+    steps = 250  # 5 s at 50 Hz (DT = 20 ms)
+    for k in range(steps):
+        log.write_step(vehicle(k), command(k), plant(k), law(k))
+    log.finish({})
+    ulog = ULog(str(tmp_path / "flight.ulg"))
+
+    def count(name: str) -> int:
+        return len(ulog.get_dataset(name).data["timestamp"])
+
+    # intervals of PX4's default logger profile, in steps of 20 ms: 100, 50, 20, 200 ms
+    assert count("vehicle_local_position") == steps // 5
+    assert count("vehicle_attitude") == -(-steps // 3)  # every 60 ms: 50 ms rounds up
+    assert count("vehicle_rates_setpoint") == steps
+    assert count("airspeed_validated") == steps // 10
+    assert count("vehicle_status") == 5  # once a second (no change of state here)
+    assert count("fw_plant_state") == count("fw_unified_law") == steps

@@ -15,12 +15,12 @@ from tests.test_sim_support import ROOT, fw_sim_process
 
 @pytest.fixture(scope="module")
 def written(tmp_path_factory) -> Path:
-    """A first fw-sim run writes its plant-side log (30 s of sim time, about 0.6 MB)."""
+    """A first fw-sim run writes its plant-side log (60 s of sim time, about 0.6 MB)."""
     base = tmp_path_factory.mktemp("simlogs")
-    with fw_sim_process("--out", str(base / "run1"), "--duration", "30", speed=30.0) as (p, _, _):
+    with fw_sim_process("--out", str(base / "run1"), "--duration", "60", speed=40.0) as (p, _, _):
         p.wait(timeout=60)
     log = base / "run1" / "flight.ulg"
-    assert log.is_file() and log.stat().st_size > 300_000
+    assert log.is_file() and log.stat().st_size > 400_000
     return base
 
 

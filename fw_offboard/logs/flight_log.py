@@ -138,6 +138,10 @@ class FlightLogWriter:
         Remove the final files of a previous run in `out_dir` instead of refusing.
     fsync : bool
         Whether `flush` fsyncs.
+    px4_intervals_us : mapping of str to int, optional
+        Minimum interval between two samples of a PX4 topic, by topic name (default
+        :data:`~fw_offboard.logs.px4_topics.PX4_LOGGER_INTERVALS_US`, PX4's logger profile;
+        ``{}`` writes every step). The project topics are written at every step.
 
     Raises
     ------
@@ -164,6 +168,7 @@ class FlightLogWriter:
         start_timestamp_us: int = 0,
         overwrite: bool = False,
         fsync: bool = True,
+        px4_intervals_us: Mapping[str, int] | None = None,
     ) -> None:
         if side not in SIDES:
             raise ValueError(f"side must be one of {SIDES}, got {side!r}")
@@ -213,6 +218,11 @@ class FlightLogWriter:
                 (px4.VEHICLE_RATES_SETPOINT, px4.rates_setpoint_row),
             )
         )
+        intervals = px4.PX4_LOGGER_INTERVALS_US if px4_intervals_us is None else px4_intervals_us
+        self._interval_us = [intervals.get(t.name, 0) for t in self._ulog.topics]
+        self._next_us = [start_timestamp_us] * len(self._interval_us)
+        self._status_id = self._vehicle_topics[3][0]
+        self._last_status: tuple = ()
         self._plant_id = add(PLANT_TOPIC, record_topic_fields(PlantRecord))
         self._law_id = add(LAW_TOPIC, record_topic_fields(LawRecord))
         self._ulog.begin_data()
@@ -240,9 +250,11 @@ class FlightLogWriter:
         ----------
         vehicle : VehicleState
             Written to vehicle_local_position, vehicle_attitude, vehicle_angular_velocity,
-            vehicle_status and airspeed_validated.
+            vehicle_status and airspeed_validated, each at its PX4 logger interval
+            (``px4_intervals_us``).
         command : Command or None
-            Written to vehicle_attitude_setpoint and vehicle_rates_setpoint if given.
+            Written to vehicle_attitude_setpoint and vehicle_rates_setpoint if given, at
+            their PX4 logger intervals.
         plant : PlantRecord or None
             Written to fw_plant_state if given (plant truth, on sides that have it).
         law : LawRecord or None
@@ -252,12 +264,26 @@ class FlightLogWriter:
             return
         try:
             ts = vehicle.timestamp_us
-            put = self._put
+            put, due = self._put, self._next_us
+            status = (vehicle.armed, vehicle.offboard)
+            if status != self._last_status:  # vehicle_status on every change, as PX4 logs it
+                self._last_status = status
+                due[self._status_id] = ts
+            last, every = self._last_ts, self._interval_us
             for topic_id, row in self._vehicle_topics:
-                put(topic_id, ts, row(vehicle))
+                if ts >= due[topic_id]:
+                    due[topic_id] = ts + every[topic_id]
+                    put(topic_id, ts, row(vehicle))
+                elif ts < last[topic_id]:
+                    self._nonmonotonic(topic_id, ts)
             if command is not None:
+                tc = command.timestamp_us
                 for topic_id, row in self._command_topics:
-                    put(topic_id, command.timestamp_us, row(command))
+                    if tc >= due[topic_id]:
+                        due[topic_id] = tc + every[topic_id]
+                        put(topic_id, tc, row(command))
+                    elif tc < last[topic_id]:
+                        self._nonmonotonic(topic_id, tc)
             if plant is not None:
                 plant_values = self._plant_values(plant)
                 put(self._plant_id, plant.timestamp, plant_values)
@@ -276,17 +302,20 @@ class FlightLogWriter:
 
     def _put(self, topic_id: int, timestamp_us: int, values: tuple) -> None:
         if timestamp_us < self._last_ts[topic_id]:
-            self.nonmonotonic_dropped += 1
-            if self.nonmonotonic_dropped == 1:
-                name = self._ulog.topics[topic_id].name
-                self._ulog.log_string(
-                    self._last_ts[topic_id],
-                    f"non-monotonic timestamp {timestamp_us} on {name}: samples dropped",
-                    "WARNING",
-                )
+            self._nonmonotonic(topic_id, timestamp_us)
             return
         self._last_ts[topic_id] = timestamp_us
         self._ulog.write(topic_id, timestamp_us, values)
+
+    def _nonmonotonic(self, topic_id: int, timestamp_us: int) -> None:
+        self.nonmonotonic_dropped += 1
+        if self.nonmonotonic_dropped == 1:
+            name = self._ulog.topics[topic_id].name
+            self._ulog.log_string(
+                self._last_ts[topic_id],
+                f"non-monotonic timestamp {timestamp_us} on {name}: samples dropped",
+                "WARNING",
+            )
 
     def event(self, e: EventRecord) -> None:
         """Log an event as a ULog logged string. Never raises OSError."""

@@ -145,6 +145,19 @@ PX4_TOPICS: tuple[TopicDefinition, ...] = (
 )
 
 
+#: Logging intervals (us) of PX4's default logger profile for these topics
+#: (``src/modules/logger/logged_topics.cpp``, ``add_default_topics``): Flight Review and
+#: PlotJuggler see the rates a PX4 log has. ``vehicle_status`` is also written on a change.
+PX4_LOGGER_INTERVALS_US: dict[str, int] = {
+    "vehicle_local_position": 100_000,
+    "vehicle_attitude": 50_000,
+    "vehicle_angular_velocity": 20_000,
+    "vehicle_attitude_setpoint": 50_000,
+    "vehicle_rates_setpoint": 20_000,
+    "vehicle_status": 1_000_000,
+    "airspeed_validated": 200_000,
+}
+
 #: FRD->NED quaternion (w, x, y, z) of a pitch angle with zero roll and yaw.
 pitch_to_quaternion = quaternion_from_pitch
 
