@@ -421,6 +421,16 @@ def plot_summary(cols: dict[str, np.ndarray], path: Path, title: str) -> Path:
     axes[0].step(t, phase, where="post", lw=1.2)
     axes[0].set_yticks([p.value for p in Phase], [p.name.lower() for p in Phase], fontsize=7)
     axes[0].set_ylabel("phase")
+    if np.all(np.isnan(phase)):  # a plant-side log has no law topic
+        axes[0].text(
+            0.5,
+            0.5,
+            "no fw_unified_law in this log: `fw-offboard log merge` it with the offboard side",
+            transform=axes[0].transAxes,
+            ha="center",
+            fontsize=8,
+            color="0.4",
+        )
     axes[1].plot(t, cols["alt_m"], lw=1.2)
     axes[1].set_ylabel("altitude [m]")
     axes[2].plot(t, cols["airspeed_mps"], lw=1.2, label="airspeed")
