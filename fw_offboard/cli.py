@@ -17,7 +17,9 @@ from typing import Any
 from fw_offboard import __version__
 from fw_offboard.config import Config, ConfigError, as_parameters, load_config, paper_config
 
-EXIT_USAGE = 2
+EXIT_USAGE = 2  # bad input: nothing written
+EXIT_DEGRADED = 3  # flown, but logging degraded (unwritable folder, full disk)
+EXIT_INTERRUPTED = 130  # SIGINT or SIGTERM: logs closed properly
 
 
 class CliError(Exception):
@@ -146,10 +148,6 @@ def fly_embedded(cfg: Config, out: Path, plots: bool) -> tuple[dict[str, Any], s
 
 def _sigterm_as_interrupt(_signum: int, _frame: object) -> None:
     raise KeyboardInterrupt
-
-
-EXIT_DEGRADED = 3
-EXIT_INTERRUPTED = 130
 
 
 _TABLE = (
