@@ -83,3 +83,35 @@ def quaternion_from_pitch(
 def pitch_from_quaternion(w: float, x: float, y: float, z: float) -> float:
     """Pitch (rad) of a body FRD -> NED quaternion: asin(2 (w y - z x)), clamped to +-pi/2."""
     return math.asin(min(max(2.0 * (w * y - z * x), -1.0), 1.0))
+
+
+_NAV_MAIN = {
+    MAIN_MANUAL: 0,
+    MAIN_ALTCTL: 1,
+    MAIN_POSCTL: 2,
+    MAIN_ACRO: 10,
+    MAIN_OFFBOARD: 14,
+    MAIN_STABILIZED: 15,
+    10: 13,
+}
+_NAV_AUTO = {
+    SUB_AUTO_TAKEOFF: 17,
+    SUB_AUTO_LOITER: 4,
+    SUB_AUTO_MISSION: 3,
+    SUB_AUTO_RTL: 5,
+    SUB_AUTO_LAND: 18,
+    8: 19,
+    9: 20,
+    10: 22,
+}
+
+
+def nav_state(value: int) -> int:
+    """``vehicle_status.nav_state`` of a custom_mode (PX4's ``msg/VehicleStatus.msg``
+    NAVIGATION_STATE_*: MANUAL 0, ..., AUTO_LOITER 4, OFFBOARD 14, AUTO_LAND 18); 0 if unknown."""
+    main, sub = unpack_custom_mode(value)
+    if main == MAIN_AUTO:
+        return _NAV_AUTO.get(sub, 4)
+    if main == MAIN_POSCTL and sub == 1:
+        return 21  # ORBIT
+    return _NAV_MAIN.get(main, 0)

@@ -27,6 +27,8 @@ class VehicleState:
     on_ground: bool
     armed: bool = True
     offboard: bool = True
+    px4_mode: int | None = None  # HEARTBEAT custom_mode, where the source knows it
+    failsafe: bool = False
 
 
 @dataclass(frozen=True, slots=True)

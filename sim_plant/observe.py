@@ -21,9 +21,16 @@ def initial_plant_state(cfg: Config) -> PlantState:
 
 
 def vehicle_state(
-    s: PlantState, f: Forces, timestamp_us: int, armed: bool = True, offboard: bool = True
+    s: PlantState,
+    f: Forces,
+    timestamp_us: int,
+    armed: bool = True,
+    offboard: bool = True,
+    px4_mode: int | None = None,
+    failsafe: bool = False,
 ) -> VehicleState:
-    """The controller's (perfect) measurement of a plant state."""
+    """The controller's (perfect) measurement of a plant state (with the PX4 mode and
+    failsafe flag where the caller, such as fw-sim's shell, has them)."""
     return VehicleState(
         timestamp_us=timestamp_us,
         x_m=s.x_m,
@@ -39,6 +46,8 @@ def vehicle_state(
         on_ground=s.on_ground,
         armed=armed,
         offboard=offboard,
+        px4_mode=px4_mode,
+        failsafe=failsafe,
     )
 
 

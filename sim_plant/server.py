@@ -360,7 +360,10 @@ class SimServer:
 
     def _control_period(self) -> None:
         t = self.time_us
-        st = vehicle_state(self.state, self.forces, t, self.shell.armed, self.shell.offboard)
+        sh = self.shell
+        st = vehicle_state(
+            self.state, self.forces, t, sh.armed, sh.offboard, sh.custom_mode, bool(sh.failsafe)
+        )
         rec = plant_record(self.state, self.forces, self.thrust_n, t)
         self.summary.observe(st, None, rec)
         if self.touched_down and self.state.on_ground and abs(self.forces.ground_speed_mps) < 1e-3:

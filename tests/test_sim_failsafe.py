@@ -180,3 +180,11 @@ def test_offboard_loss_real_process(tmp_path) -> None:
     summary = json.loads((out / "summary.json").read_text())
     assert summary["offboard_losses"] == 1 and summary["side"] == "plant"
     assert summary["liftoff_time_s"] is not None
+    # the plant-side ULog shows the failsafe as PX4's would: OFFBOARD (14), then AUTO_LOITER
+    # (4) with vehicle_status.failsafe set
+    from pyulog import ULog
+
+    status = ULog(str(out / "flight.ulg")).get_dataset("vehicle_status").data
+    navs = [int(n) for n in status["nav_state"]]
+    assert 14 in navs and navs[-1] == 4
+    assert bool(status["failsafe"][-1]) and not status["failsafe"][navs.index(14)]

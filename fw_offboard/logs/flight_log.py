@@ -265,7 +265,7 @@ class FlightLogWriter:
         try:
             ts = vehicle.timestamp_us
             put, due = self._put, self._next_us
-            status = (vehicle.armed, vehicle.offboard)
+            status = (vehicle.armed, vehicle.offboard, vehicle.px4_mode, vehicle.failsafe)
             if status != self._last_status:  # vehicle_status on every change, as PX4 logs it
                 self._last_status = status
                 due[self._status_id] = ts

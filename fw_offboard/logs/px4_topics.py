@@ -14,7 +14,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from fw_offboard.px4 import quaternion_from_pitch
+from fw_offboard.px4 import nav_state, quaternion_from_pitch
 from fw_offboard.state import Command, VehicleState
 
 # vehicle_status constants (PX4 VehicleStatus.msg).
@@ -209,15 +209,19 @@ def angular_velocity_row(v: VehicleState) -> tuple:
 def vehicle_status_row(v: VehicleState) -> tuple:
     """`vehicle_status` of a vehicle state.
 
-    `VehicleState` only says whether offboard control is active: any other mode is logged as
-    MANUAL (0), and ``failsafe`` is always false.
+    ``nav_state`` comes from the PX4 mode where the state carries it (``px4_mode``, as fw-sim
+    gives); otherwise OFFBOARD (14) when offboard control is active, else MANUAL (0).
     """
+    if v.px4_mode is not None:
+        nav = nav_state(v.px4_mode)
+    else:
+        nav = NAVIGATION_STATE_OFFBOARD if v.offboard else NAVIGATION_STATE_MANUAL
     return (
         ARMING_STATE_ARMED if v.armed else ARMING_STATE_DISARMED,
-        NAVIGATION_STATE_OFFBOARD if v.offboard else NAVIGATION_STATE_MANUAL,
+        nav,
         VEHICLE_TYPE_FIXED_WING,
-        False,
-        False,
+        v.failsafe,
+        False,  # is_vtol
         MAV_TYPE_FIXED_WING,
     )
 
