@@ -28,6 +28,12 @@ from fw_offboard.fly import EXIT_LINK_LOST, EXIT_OK, EXIT_SETUP, run_fly  # noqa
 ROOT = Path(__file__).resolve().parents[1]
 
 
+# The fake PX4 runs in this process at x10: its 1 s proof-of-life window would be 100 ms of
+# wall time, shorter than a GIL or scheduler stall on a busy 2-core machine. These tests are
+# not about that window (fw-sim's tests are), so the fake's is 5 s of sim time.
+LOSS_S = 5.0
+
+
 @pytest.fixture(autouse=True)
 def _in_tmp(tmp_path, monkeypatch):
     # a flight without --out logs to ./runs/: keep that out of the source tree
@@ -94,7 +100,7 @@ def test_not_a_fixed_wing_is_refused(capsys):
 def test_leaving_offboard_on_the_runway_is_link_lost_with_throttle_cut(tmp_path, capsys):
     port = free_udp_port()
     out = tmp_path / "run"
-    opts = FakeOptions(speed=10, leave_offboard_at_s=3.0)
+    opts = FakeOptions(speed=10, of_loss_t_s=LOSS_S, leave_offboard_at_s=3.0)
     with FakeAutopilot(("127.0.0.1", port), opts) as fake:
         rc = run_fly(_args(port, out), _cfg())
     assert rc == EXIT_LINK_LOST
@@ -110,7 +116,7 @@ def test_leaving_offboard_on_the_runway_is_link_lost_with_throttle_cut(tmp_path,
 
 def test_stale_telemetry_in_the_air_stops_commanding(tmp_path, capsys):
     port = free_udp_port()
-    opts = FakeOptions(speed=10, mute_after_s=14.0)  # climbing by then
+    opts = FakeOptions(speed=10, of_loss_t_s=LOSS_S, mute_after_s=14.0)  # climbing by then
     with FakeAutopilot(("127.0.0.1", port), opts) as fake:
         rc = run_fly(_args(port, tmp_path / "r"), _cfg())
         last_sp = fake.last_sp_t
@@ -140,7 +146,7 @@ def _key(tmp_path: Path, hexkey: str = "ab" * 32) -> Path:
 def test_signed_link_flies_a_keyed_peer_and_unsigned_is_ignored(tmp_path, capsys):
     key = bytes.fromhex("ab" * 32)
     port = free_udp_port()
-    opts = FakeOptions(speed=10, signing_key=key)
+    opts = FakeOptions(speed=10, of_loss_t_s=LOSS_S, signing_key=key)
     cfg = _cfg("takeoff", "scenario.hold_time_s=2.0")
     with FakeAutopilot(("127.0.0.1", port), opts) as fake:
         rc = run_fly(_args(port, tmp_path / "s", signing_key=_key(tmp_path)), cfg)
@@ -150,7 +156,9 @@ def test_signed_link_flies_a_keyed_peer_and_unsigned_is_ignored(tmp_path, capsys
     assert summary["signed"] and summary["completed"]
     # an unsigned client is ignored by the keyed peer: its commands get no ACK
     port = free_udp_port()
-    with FakeAutopilot(("127.0.0.1", port), FakeOptions(speed=10, signing_key=key)) as fake:
+    with FakeAutopilot(
+        ("127.0.0.1", port), FakeOptions(speed=10, of_loss_t_s=LOSS_S, signing_key=key)
+    ) as fake:
         rc = run_fly(_args(port), cfg)
     assert rc == EXIT_SETUP
     assert "no COMMAND_ACK" in capsys.readouterr().err
@@ -162,7 +170,7 @@ def test_takeoff_over_the_fake_peer_with_logs(tmp_path, mode):
     port = free_udp_port()
     out = tmp_path / mode
     cfg = _cfg("takeoff", "scenario.hold_time_s=3.0")
-    with FakeAutopilot(("127.0.0.1", port), FakeOptions(speed=10)) as fake:
+    with FakeAutopilot(("127.0.0.1", port), FakeOptions(speed=10, of_loss_t_s=LOSS_S)) as fake:
         rc = run_fly(_args(port, out, setpoint=mode), cfg)
     assert rc == EXIT_OK
     s = json.loads((out / "summary.json").read_text())
@@ -234,7 +242,7 @@ def test_garbage_on_the_link_does_not_take_the_flight_down(tmp_path):
 
     cfg = _cfg("takeoff", "scenario.hold_time_s=3.0")
     t = threading.Thread(target=inject, daemon=True)
-    with FakeAutopilot(("127.0.0.1", port), FakeOptions(speed=10)) as fake:
+    with FakeAutopilot(("127.0.0.1", port), FakeOptions(speed=10, of_loss_t_s=LOSS_S)) as fake:
         t.start()
         try:
             rc = run_fly(_args(port, tmp_path / "g"), cfg)

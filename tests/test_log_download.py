@@ -142,8 +142,10 @@ def test_stalled_download_stays_part_then_resumes(
         ap.stall_after_bytes = None
         before = ap.data_sent_bytes
         r2 = c.download(entry, out)
-        assert r2.complete and r2.resumed_from_bytes >= 250_000
-        assert ap.data_sent_bytes - before < len(served) - 250_000 + 10_000
+        # it resumes from exactly what the first try received (UDP may have lost some of
+        # the 300 kB sent before the stall on a busy machine: those holes are asked again)
+        assert r2.complete and r2.resumed_from_bytes == r.bytes_received > 100_000
+        assert ap.data_sent_bytes - before < len(served) - r.bytes_received + 10_000
         assert final.read_bytes() == served and not sidecar_path(final).exists()
     finally:
         ap.stop()
