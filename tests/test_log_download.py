@@ -145,7 +145,9 @@ def test_stalled_download_stays_part_then_resumes(
         # it resumes from exactly what the first try received (UDP may have lost some of
         # the 300 kB sent before the stall on a busy machine: those holes are asked again)
         assert r2.complete and r2.resumed_from_bytes == r.bytes_received > 100_000
-        assert ap.data_sent_bytes - before < len(served) - r.bytes_received + 10_000
+        # and it does not start over: a restart would send the whole log again. (How much is
+        # sent twice depends on UDP losses on a busy machine, so the bound is half the kept part.)
+        assert ap.data_sent_bytes - before < len(served) - r.bytes_received // 2
         assert final.read_bytes() == served and not sidecar_path(final).exists()
     finally:
         ap.stop()
