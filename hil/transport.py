@@ -292,7 +292,9 @@ class SimulatorSession:
             raise ValueError(f"speed must be >= 0, got {speed}")
         self.bridge = bridge
         self.speed = speed
-        self.codec = MavCodec(SIM_SYSTEM_ID, SIM_COMPONENT_ID)
+        # Lockstep: an actuator frame held up behind a false header would arrive after the
+        # stall watchdog has already stepped for it, so such frames are dropped, not rescanned.
+        self.codec = MavCodec(SIM_SYSTEM_ID, SIM_COMPONENT_ID, resync=False)
         self._on_step = on_step
         self._on_event = on_event
         self._on_frame = on_frame

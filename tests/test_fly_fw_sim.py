@@ -27,7 +27,9 @@ from tests.log_checks import check_csv, check_tlog, check_ulog
 
 ROOT = Path(__file__).resolve().parents[1]
 ENV = {**os.environ, "PYTHONPATH": str(ROOT)}
-SPEED = 10
+# x10 works too, but a busy machine can stall the offboard process for 0.1 s of wall time,
+# which at x10 is 1 s of flight without fresh setpoints
+SPEED = 5
 OFFBOARD = 6 << 16
 
 pytest.importorskip("sim_plant.server")
@@ -92,9 +94,9 @@ def _reap(*procs: subprocess.Popen) -> None:
 def test_mission_two_processes_matches_embedded(tmp_path):
     d1, d2 = tmp_path / "D1", tmp_path / "D2"
     listen, port = free_udp_port(), free_udp_port()
-    # At x10 PX4's 1 s proof-of-life window is 100 ms of wall time, shorter than a stall of
-    # a loaded 2-core CI machine; this test is about the flight, the kill test below about
-    # the 1 s failsafe, so here the window is 5 s of sim time (0.5 s of wall time).
+    # Faster than real time, PX4's 1 s proof-of-life window is 1/SPEED s of wall time, which a
+    # loaded 2-core CI machine can stall past; this test is about the flight, the kill test
+    # below about the 1 s failsafe, so here the window is 5 s of sim time.
     sim = fw_sim(listen, port, d1, "--exit-after-stop", loss_timeout_s=5.0)
     off = fly("mission", port, d2)
     try:

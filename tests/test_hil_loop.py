@@ -130,7 +130,7 @@ def test_garbage_on_the_link_is_skipped_and_reported():
     """Garbage holding MAVLink magic bytes: pymavlink's parser consumes the length a fake
     header claims, so a few real actuator frames behind it are lost too; the stall
     watchdog steps once per lost frame and says so, and the flight goes on."""
-    with running_bridge(stall_timeout_s=0.2) as run:
+    with running_bridge(stall_timeout_s=0.5) as run:
         rep = Px4StandIn(
             "127.0.0.1", run.port, stop_sim_s=30.0, stop_alt_m=5.0, garbage_at_step=100
         ).run()

@@ -255,3 +255,31 @@ def test_truncated_datagram_does_not_swallow_the_next() -> None:
     for cut in range(1, len(frame)):
         sim.push(frame[:cut])
         assert acks(sim.push(c.command(512, 148.0)), 512) == [0], cut
+
+
+def test_codec_resync_loses_no_frame_behind_garbage() -> None:
+    """A false header (a long claimed length, an unknown id) must not swallow the real
+    frames behind it: 2000 bursts of random bytes, each followed by one real frame."""
+    import random as _random
+
+    from fw_offboard.mavlink.adapter import MavCodec
+
+    frame = MavCodec(1, 1).encode(
+        "HEARTBEAT",
+        type=1,
+        autopilot=12,
+        base_mode=145,
+        custom_mode=393216,
+        system_status=4,
+        mavlink_version=3,
+    )
+    rng = _random.Random(1)
+    got = {True: 0, False: 0}
+    for resync in (True, False):
+        codec = MavCodec(255, 190, resync=resync)
+        for _ in range(2000):
+            junk = bytes(rng.randrange(256) for _ in range(rng.randrange(1, 40)))
+            got[resync] += sum(m.name == "HEARTBEAT" for m in codec.decode(junk + frame))
+        got[resync] += sum(m.name == "HEARTBEAT" for m in codec.decode(frame * 30)) - 30
+    assert got[True] >= 0.97 * 2000  # rescanning recovers nearly all
+    assert got[True] > got[False] + 300  # dropping, as pymavlink alone does, loses many

@@ -108,6 +108,11 @@ class MavCodec:
     signing_key
         A 32-byte secret: outgoing frames are signed, and incoming unsigned or wrongly
         signed frames are dropped and counted (unless ``accept_unsigned``).
+    resync
+        After a frame that fails its check, rescan from the byte after its false start, so
+        real frames behind garbage are not lost (default). With False the failed frame's
+        bytes are dropped, as pymavlink and the MAVLink C library do: a lockstep peer that
+        already stepped for a lost frame must not get it late.
     """
 
     def __init__(
@@ -118,9 +123,12 @@ class MavCodec:
         *,
         accept_unsigned: bool = False,
         link_id: int = 0,
+        resync: bool = True,
     ) -> None:
         self._mav = _mav.MAVLink(None, srcSystem=source_system, srcComponent=source_component)
         self._mav.robust_parsing = True
+        self._initial_expected_length = self._mav.expected_length
+        self.resync = resync
         self.stats = CodecStats()
         self.signing = signing_key is not None
         if signing_key is not None:
@@ -152,6 +160,48 @@ class MavCodec:
         self._mav.buf_index = 0
         self._mav.expected_length = _mav.HEADER_LEN_V1 + 2
 
+    def _parse(self, data: bytes) -> list[Any]:
+        """pymavlink's ``parse_buffer``, with a resync that loses no real frame.
+
+        On a frame that fails its check, pymavlink drops every byte the (false) header
+        claimed, and with them the real frames garbage had run into. Here the parser is
+        rewound to the byte after the false start and scans on from there, as the MAVLink C
+        library does. A badly signed frame is whole and is not rescanned.
+        """
+        mav = self._mav
+        out: list[Any] = []
+        chunk = data
+        while True:
+            start = mav.buf_index
+            try:
+                m = mav.parse_char(chunk)
+            except Exception as exc:  # pymavlink trips over some garbage: skip one byte
+                self.stats.bad_frames += 1
+                reason = type(exc).__name__
+                self.stats.by_reason[reason] = self.stats.by_reason.get(reason, 0) + 1
+                mav.buf_index = start + 1
+                mav.expected_length = self._initial_expected_length
+                chunk = b""
+                continue
+            chunk = b""
+            if m is None:
+                return out
+            kind = m.get_type()
+            if kind.startswith("UNKNOWN_") and self.resync:
+                # an id this dialect lacks: its CRC cannot be checked, so it may be a false
+                # start that swallowed real frames; count it, and scan on from the next byte
+                self.stats.bad_frames += 1
+                self.stats.by_reason["unknown id"] = self.stats.by_reason.get("unknown id", 0) + 1
+                mav.buf_index -= len(m.get_msgbuf()) - 1
+                continue
+            out.append(m)
+            if kind == "BAD_DATA":
+                bad = getattr(m, "data", b"") or b""
+                reason = str(getattr(m, "reason", "")).lower()
+                whole = any(w in reason for w in ("prefix", "signature", "unsigned"))
+                if self.resync and len(bad) > 1 and not whole:
+                    mav.buf_index -= len(bad) - 1
+
     def decode(self, data: bytes) -> list[Message]:
         """All complete messages in ``data`` (which may split or join frames).
 
@@ -162,7 +212,7 @@ class MavCodec:
         sig = self._mav.signing
         before = (sig.reject_count, sig.badsig_count)
         try:
-            msgs = self._mav.parse_buffer(data) or []
+            msgs = self._parse(data)
         except Exception as exc:  # pymavlink raises assorted errors on garbage
             self.stats.bad_frames += 1
             reason = type(exc).__name__
