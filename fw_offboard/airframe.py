@@ -41,11 +41,6 @@ def lift_coefficient(alpha_rad: float, af: Airframe) -> float:
     return min(-af.cl_max + af.post_stall_slope_per_rad * (a_neg - alpha_rad), plate)
 
 
-def drag_coefficient(cl: float, af: Airframe) -> float:
-    """C_D = C_D0 + C_L^2 / (pi e AR)."""
-    return af.cd0 + cl * cl / (math.pi * af.oswald_e * aspect_ratio(af))
-
-
 def dynamic_factor(af: Airframe, env: Environment) -> float:
     """K = rho S / 2, so that L = K V^2 C_L."""
     return 0.5 * env.rho_kgpm3 * af.wing_area_m2
@@ -81,7 +76,17 @@ def lift_drag_n(
     airspeed_mps: float, alpha_rad: float, af: Airframe, env: Environment
 ) -> tuple[float, float]:
     """Lift and drag (N) at an airspeed and angle of attack."""
-    k, cl0, cla, clmax, induced, cd0 = aero_constants(af, env)
+    return lift_drag_from(airspeed_mps, alpha_rad, aero_constants(af, env), af)
+
+
+def lift_drag_from(
+    airspeed_mps: float, alpha_rad: float, constants: tuple, af: Airframe
+) -> tuple[float, float]:
+    """Lift and drag (N) from :func:`aero_constants` fetched once (the plant's RK4 stages).
+
+    L = K V^2 C_L(alpha), D = K V^2 (C_D0 + C_L^2 / (pi e AR)).
+    """
+    k, cl0, cla, clmax, induced, cd0 = constants
     cl = cl0 + cla * alpha_rad
     if not -clmax <= cl <= clmax:
         cl = lift_coefficient(alpha_rad, af)

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 from fw_offboard.airframe import estimate_of, stall_speed_mps
 from fw_offboard.config import Config
 from fw_offboard.guidance import GlidePath, climb_rate_command, pitch_command, plan_glide_path
-from fw_offboard.law import LawOutput, Reference, unified_law
+from fw_offboard.law import Reference, unified_law
 from fw_offboard.phases import PhaseLimits, next_phase
 from fw_offboard.records import LawRecord, Phase
 from fw_offboard.reference import (
@@ -33,7 +33,6 @@ class ControlStep:
 
     command: Command
     law: LawRecord
-    output: LawOutput
     phase: Phase
     phase_changed: bool
 
@@ -217,4 +216,4 @@ class UnifiedController:
             pitch_accel_cmd_radps2=out.pitch_accel_radps2,
             thrust_saturated=int(out.saturated),
         )
-        return ControlStep(command, law, out, self.phase, changed)
+        return ControlStep(command, law, self.phase, changed)

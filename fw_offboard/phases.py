@@ -52,16 +52,3 @@ def next_phase(phase: Phase, st: VehicleState, time_in_phase_s: float, lim: Phas
     if phase in (P.TOUCHDOWN, P.GROUND_ROLL) and st.ground_speed_mps <= lim.stop_speed_mps:
         return P.STOPPED
     return phase
-
-
-#: Phases in which the aircraft is expected on the runway.
-GROUND_PHASES = frozenset(
-    {
-        Phase.TAXI,
-        Phase.ACCELERATION,
-        Phase.ROTATION,
-        Phase.TOUCHDOWN,
-        Phase.GROUND_ROLL,
-        Phase.STOPPED,
-    }
-)

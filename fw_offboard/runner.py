@@ -106,7 +106,6 @@ def run(
         for c in link.drain_contacts():
             summary.contact(c)
     result = summary.result(clock() - wall0)
-    result["v_stall_mps"] = controller.v_stall_mps
     result["completed"] = completed
     result["end_reason"] = reason
     return RunResult(result, steps, completed, reason)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 
-from fw_offboard.airframe import is_stalled
+from fw_offboard.airframe import estimate_of, is_stalled, stall_speed_mps
 from fw_offboard.config import Config
 from fw_offboard.records import ContactEvent, LawRecord, Phase, PlantRecord
 from fw_offboard.state import VehicleState
@@ -87,7 +87,9 @@ class SummaryBuilder:
             "sim_time_s": sim_time,
             "wall_time_s": wall_time_s,
             "realtime_factor": sim_time / wall_time_s if wall_time_s > 0 else None,
-            "v_stall_mps": None,
+            "v_stall_mps": stall_speed_mps(
+                estimate_of(cfg.airframe, cfg.estimate), cfg.environment
+            ),
             "liftoff_time_s": (first_lift.timestamp - t0) * 1e-6 if first_lift else None,
             "liftoff_airspeed_mps": first_lift.airspeed_mps if first_lift else None,
             "liftoff_distance_m": first_lift.x_m if first_lift else None,

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 from fw_offboard.airframe import (
     V_EPS_MPS,
     aero_constants,
-    lift_coefficient,
+    lift_drag_from,
     lift_drag_n,
     pitch_accel_from_elevator,
 )
@@ -113,12 +113,7 @@ def _air_deriv(y, T: float, inp: PlantInputs, af: Airframe, env: Environment, c:
         a, sa, ca = math.atan2(wa, ua), wa / v, ua / v
     else:
         a, sa, ca = th, st, ct
-    k, cl0, cla, clmax, induced, cd0 = c  # lift_drag_n, inlined: four times per step
-    cl = cl0 + cla * a
-    if not -clmax <= cl <= clmax:
-        cl = lift_coefficient(a, af)
-    qs = k * v * v
-    lift, drag = qs * cl, qs * (cd0 + cl * cl * induced)
+    lift, drag = lift_drag_from(v, a, c, af)
     g, m = env.g_mps2, af.mass_kg
     tau = inp.pitch_accel_radps2 if inp.elevator_rad is None else _tau(inp, v, a, q, af, env)
     return (

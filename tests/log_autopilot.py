@@ -35,15 +35,9 @@ from fw_offboard.mavlink.adapter import (  # noqa: E402
     MavCodec,
 )
 from sim_plant.log_server import LogServer  # noqa: E402
+from tests.ports import free_udp_port as free_port  # noqa: E402, F401 - re-exported
 
 Address = tuple[str, int]
-
-
-def free_port() -> int:
-    """A free UDP port on 127.0.0.1."""
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
 
 
 class LogAutopilot:

@@ -24,6 +24,7 @@ from fly_fake_autopilot import FakeAutopilot, FakeOptions  # noqa: E402
 
 from fw_offboard.config import load_config  # noqa: E402
 from fw_offboard.fly import EXIT_LINK_LOST, EXIT_OK, EXIT_SETUP, run_fly  # noqa: E402
+from tests.ports import free_udp_port
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -38,12 +39,6 @@ LOSS_S = 5.0
 def _in_tmp(tmp_path, monkeypatch):
     # a flight without --out logs to ./runs/: keep that out of the source tree
     monkeypatch.chdir(tmp_path)
-
-
-def free_udp_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def _args(port: int, out: Path | None = None, **kw) -> argparse.Namespace:

@@ -24,6 +24,7 @@ from fw_offboard.links.embedded import EmbeddedLink
 from fw_offboard.mavlink.adapter import MavCodec
 from fw_offboard.runner import run
 from tests.log_checks import check_csv, check_tlog, check_ulog
+from tests.ports import free_udp_port
 
 ROOT = Path(__file__).resolve().parents[1]
 ENV = {**os.environ, "PYTHONPATH": str(ROOT)}
@@ -33,12 +34,6 @@ SPEED = 5
 OFFBOARD = 6 << 16
 
 pytest.importorskip("sim_plant.server")
-
-
-def free_udp_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def fw_sim(

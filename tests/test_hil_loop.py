@@ -21,6 +21,7 @@ from fw_offboard.records import EventRecord
 from hil.bridge import LockstepBridge, StepOutput
 from hil.transport import SimulatorSession, TcpEndpoint, TcpServer
 from tests.log_checks import check_tlog, check_ulog
+from tests.ports import free_tcp_port as _free_port
 from tests.px4_standin import Px4StandIn, StandInReport
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -160,12 +161,6 @@ def test_nan_actuator_message_holds_the_last_valid_input():
     held = by_time[t_nan + run.bridge.dt_us].record.thrust_n
     assert held == by_time[t_nan].record.thrust_n > 0.0
     assert rep.max_alt_m >= 5.0  # and the flight went on
-
-
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def test_fw_hil_subprocess_closed_loop_with_logs(tmp_path):

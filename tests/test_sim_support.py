@@ -18,17 +18,11 @@ from typing import Any
 from fw_offboard.config import Config
 from fw_offboard.mavlink.adapter import MavCodec, Message
 from sim_plant.server import ServerOptions, SimServer
+from tests.ports import free_udp_port
 
 ROOT = Path(__file__).resolve().parents[1]
 OFFBOARD_MODE = 6 << 16
 LOITER_MODE = (4 << 16) | (3 << 24)
-
-
-def free_udp_port() -> int:
-    """A UDP port free on loopback now."""
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 class Client:

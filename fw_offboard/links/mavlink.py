@@ -303,7 +303,6 @@ class ContactTracker:
         self.stop_speed_mps = stop_speed_mps
         self.prev: VehicleState | None = None
         self.touched_down = False
-        self.lifted_off = False
         self.stopped = False
 
     def update(self, st: VehicleState) -> list[ContactEvent]:
@@ -313,7 +312,6 @@ class ContactTracker:
         if prev is None:
             return out
         if prev.on_ground and not st.on_ground:
-            self.lifted_off = True
             out.append(
                 ContactEvent("liftoff", st.timestamp_us, st.x_m, st.airspeed_mps, st.pitch_rad, 0.0)
             )
