@@ -158,7 +158,8 @@ class Setpoint:
 class Sim:
     """Time steps: the physics step is decoupled from the control period.
 
-    A control period is split into whole physics steps of at most ``physics_dt_s``. The
+    A control period is split into whole physics steps of ``physics_dt_s``, which must
+    divide ``control_dt_s`` (a config error otherwise). The
     embedded run takes one RK4 step per 50 Hz period by default: its figures agree to 1e-5
     with 1 ms steps (``docs/model.md``). ``fw-sim`` steps at 5 ms (its ``--dt``) so that its
     telemetry streams can run at PX4's rates.
@@ -166,6 +167,11 @@ class Sim:
 
     physics_dt_s: float = 0.02
     control_dt_s: float = 0.02
+
+    @property
+    def substeps(self) -> int:
+        """Physics steps per control period (the one sub-stepping rule; checked to divide)."""
+        return max(1, round(self.control_dt_s / self.physics_dt_s))
 
 
 @dataclass(frozen=True, slots=True)
@@ -253,6 +259,12 @@ def validate(cfg: Config) -> Config:
         raise ConfigError(
             f"sim.physics_dt_s: must be <= sim.control_dt_s ({cfg.sim.control_dt_s}), "
             f"got {cfg.sim.physics_dt_s}"
+        )
+    n_sub = cfg.sim.control_dt_s / cfg.sim.physics_dt_s
+    if abs(n_sub - round(n_sub)) > 1e-6 * n_sub:
+        raise ConfigError(
+            f"sim.physics_dt_s: must divide sim.control_dt_s ({cfg.sim.control_dt_s}) into "
+            f"whole steps, got {cfg.sim.physics_dt_s}"
         )
     ref = cfg.reference
     speeds = (ref.v1_frac, ref.vr_frac, ref.vlof_frac, ref.v2_frac)

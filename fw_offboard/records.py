@@ -89,9 +89,22 @@ def field_names(record_type: type) -> tuple[str, ...]:
 class ContactEvent:
     """Lift-off, touchdown or stop, as the link observed it (exactly, for the embedded plant)."""
 
-    kind: str  # "liftoff" | "touchdown" | "stopped"
+    kind: str  # "liftoff" | "touchdown" | "stopped" | "tail_strike"
     timestamp: int
     x_m: float
     airspeed_mps: float
     pitch_rad: float
     sink_mps: float
+
+
+def describe_contact(e: ContactEvent) -> str:
+    """One log line for a contact event."""
+    if e.kind == "touchdown":
+        return (
+            f"touchdown at x={e.x_m:.2f} m, sink {e.sink_mps:.3f} m/s, pitch {e.pitch_rad:.3f} rad"
+        )
+    if e.kind == "liftoff":
+        return f"lift-off at x={e.x_m:.2f} m, airspeed {e.airspeed_mps:.2f} m/s"
+    if e.kind == "tail_strike":
+        return f"tail strike at x={e.x_m:.2f} m, pitch {e.pitch_rad:.3f} rad"
+    return f"stopped at x={e.x_m:.2f} m"

@@ -94,7 +94,8 @@ class SummaryBuilder:
             "liftoff_airspeed_mps": first_lift.airspeed_mps if first_lift else None,
             "liftoff_distance_m": first_lift.x_m if first_lift else None,
             "max_pitch_on_ground_rad": self.max_pitch_ground,
-            "tail_strike": self.max_pitch_ground >= cfg.airframe.tail_strike_pitch_rad,
+            "tail_strike": any(e.kind == "tail_strike" for e in self.contacts)
+            or self.max_pitch_ground >= cfg.airframe.tail_strike_pitch_rad,
             "stall": self.stall,
             "alt_hold_error_max_m": self.hold_err_max,
             "touchdown_time_s": (first_td.timestamp - t0) * 1e-6 if first_td else None,

@@ -38,14 +38,17 @@ from hil.sensors import (
     SensorModel,
     StateQuaternionSample,
 )
-from sim_plant.dynamics import Forces, PlantInputs, PlantState, advance, forces
+from sim_plant.dynamics import Forces, PlantInputs, PlantState
 from sim_plant.observe import initial_plant_state, plant_record
+from sim_plant.plant import Plant
 
 MODE_FLAG_ARMED = 128
 #: Default HIL physics step: 250 Hz, the IMU rate PX4's SITL expects (IMU_INTEG_RATE 250).
 HIL_PHYSICS_DT_S = 0.004
 #: Slack on the [0, 1] / [-1, 1] ranges for float rounding in PX4's output scaling.
 RANGE_TOLERANCE = 1e-3
+#: Disarmed: no thrust, elevator centred.
+SERVOS_AT_REST = PlantInputs(0.0, elevator_rad=0.0)
 
 
 @dataclass(frozen=True, slots=True)
@@ -190,19 +193,23 @@ class LockstepBridge:
         self.sensors = SensorModel(
             sensor_cfg or SensorConfig(), cfg.environment, cfg.airframe.mass_kg
         )
-        self.state = state or initial_plant_state(cfg)
-        self.held = (not self.state.on_ground) if hold_until_armed is None else hold_until_armed
-        self.dt_us = round(physics_dt_s * 1e6)
-        if not 0 < self.dt_us <= 100_000:
+        state = state or initial_plant_state(cfg)
+        if not 0 < round(physics_dt_s * 1e6) <= 100_000:
             raise ValueError(f"physics step must be in (0, 0.1] s, got {physics_dt_s}")
-        self.time_us = 0
+        self.plant = Plant(
+            cfg.airframe,
+            cfg.environment,
+            physics_dt_s,
+            state,
+            held=(not state.on_ground) if hold_until_armed is None else hold_until_armed,
+            rest_inputs=SERVOS_AT_REST,
+        )
+        self.dt_us = self.plant.dt_us
         self.stats = BridgeStats()
         self.in_lockstep = False
-        self.inputs = PlantInputs(0.0, elevator_rad=0.0)
+        self.inputs = SERVOS_AT_REST
         self.armed = False
         self.throttle = 0.0
-        self._thrust_n = 0.0
-        self._forces: Forces = forces(self.state, self.inputs, cfg.airframe, cfg.environment)
         gps_rate = self.sensors.cfg.gps_rate_hz
         self._gps_period_us = round(1e6 / gps_rate) if gps_rate > 0 else 0
         self._next_gps_us = 0
@@ -247,7 +254,7 @@ class LockstepBridge:
             if m.armed != self.armed:
                 self._event("INFO", "PX4 armed" if m.armed else "PX4 disarmed: actuators zero")
                 if m.armed and self.held:
-                    self.held = False
+                    self.plant.release()
                     self._event("INFO", "plant released from its initial state")
             self.armed = m.armed
             self.inputs = m.inputs
@@ -285,24 +292,33 @@ class LockstepBridge:
 
     # --- the step ------------------------------------------------------------------------
 
+    @property
+    def state(self) -> PlantState:
+        """The plant's truth state now."""
+        return self.plant.state
+
+    @property
+    def time_us(self) -> int:
+        """Sim time (the plant's)."""
+        return self.plant.time_us
+
+    @property
+    def held(self) -> bool:
+        """True while the plant is kept at its initial state (until PX4 first arms)."""
+        return self.plant.held
+
     def truth(self) -> PlantTruth:
-        """The plant now."""
-        return PlantTruth(self.time_us, self.state, self._forces, self._thrust_n)
+        """The plant now (a plant held in the air shows a vehicle at rest on a support)."""
+        p = self.plant
+        f = p.forces
+        if p.held and not p.state.on_ground:  # held in the air: no acceleration is felt as 1 g
+            f = _held_forces(f, self.cfg.airframe.mass_kg * self.cfg.environment.g_mps2, p.state)
+        return PlantTruth(p.time_us, p.state, f, p.thrust_n)
 
     def _step(self) -> StepOutput:
-        af, env = self.cfg.airframe, self.cfg.environment
-        t0 = self.time_us
-        if self.held:
-            self._forces = forces(self.state, PlantInputs(0.0, elevator_rad=0.0), af, env)
-            self._thrust_n = 0.0
-            if not self.state.on_ground:  # held in the air: no acceleration is felt as 1 g
-                self._forces = _held_forces(self._forces, af.mass_kg * env.g_mps2, self.state)
-        else:
-            r = advance(self.state, self.inputs, af, env, self.dt_us * 1e-6)
-            self.state, self._forces, self._thrust_n = r.state, r.forces, r.thrust_n
-            for e in r.events:
-                self._event("INFO", _describe(e), t0 + round(e.dt_s * 1e6))
-        self.time_us = t0 + self.dt_us
+        self.plant.step(self.inputs)
+        self._pending += self.plant.drain_events()
+        self.plant.drain_contacts()
         truth = self.truth()
         sq = gps = None
         sqi = self.state_quaternion_interval_us
@@ -316,7 +332,7 @@ class LockstepBridge:
             self.stats.gps_sent += 1
         sensor = self.sensors.hil_sensor(truth)
         self.stats.sensors_sent += 1
-        record = plant_record(self.state, self._forces, self._thrust_n, self.time_us)
+        record = plant_record(truth.state, truth.forces, truth.thrust_n, truth.time_usec)
         events, self._pending = tuple(self._pending), []
         return StepOutput(sq, gps, sensor, record, truth, events)
 
@@ -334,13 +350,3 @@ def _held_forces(f: Forces, weight_n: float, s: PlantState) -> Forces:
     # The support is a vertical reaction (accelerometer (sin th, 0, -cos th) g); the sensors
     # show a vehicle at rest in still air at the held altitude and pitch.
     return Forces(0.0, s.pitch_rad, 0.0, 0.0, weight_n, 0.0, 0.0, 0.0, 0.0)
-
-
-def _describe(e) -> str:
-    if e.kind == "touchdown":
-        return (
-            f"touchdown at x={e.x_m:.2f} m, sink {e.sink_mps:.3f} m/s, pitch {e.pitch_rad:.3f} rad"
-        )
-    if e.kind == "liftoff":
-        return f"lift-off at x={e.x_m:.2f} m, airspeed {e.airspeed_mps:.2f} m/s"
-    return f"stopped at x={e.x_m:.2f} m"

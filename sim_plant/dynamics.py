@@ -3,7 +3,10 @@
 Pure functions of (state, inputs, airframe, environment). :func:`advance` integrates one
 physics step with fixed-step RK4 and locates the contact events inside the step by
 bisection: touchdown (h reaching 0 from above), lift-off (the net vertical force N
-becoming >= 0 while rolling) and stopping (rolling friction never reverses motion).
+becoming >= 0 while rolling), stopping (rolling friction never reverses motion) and a
+tail strike (on the runway the pitch is bounded by the nose gear at 0 and the tail at
+``airframe.tail_strike_pitch_rad``; reaching the tail is a contact whose reaction stops the
+nose-up rate and cancels any further nose-up tau, not a flag on an impossible attitude).
 """
 
 from __future__ import annotations
@@ -57,7 +60,7 @@ class PlantInputs:
 class PlantEvent:
     """A contact event located inside a step; ``dt_s`` is its time from the step start."""
 
-    kind: str  # "liftoff" | "touchdown" | "stopped"
+    kind: str  # "liftoff" | "touchdown" | "stopped" | "tail_strike"
     dt_s: float
     sink_mps: float = 0.0
     pitch_rad: float = 0.0
@@ -151,13 +154,15 @@ def _ground_terms(V: float, th: float, q: float, T: float, inp, af, env, moving:
     tau = _tau(inp, abs(va), th, q, af, env)
     if th <= 0.0 and q <= 0.0 and tau < 0.0:  # nose gear holds theta >= 0
         tau = 0.0
+    if th >= af.tail_strike_pitch_rad and q >= 0.0 and tau > 0.0:  # the tail holds it below
+        tau = 0.0
     return acc, R, fric, lift, drag, tau, abs(va)
 
 
 def _ground_deriv(y, T: float, inp: PlantInputs, af: Airframe, env: Environment, moving: bool):
     _, V, th, q = y
     acc, *_rest, tau, _va = _ground_terms(V, th, q, T, inp, af, env, moving)
-    if th <= 0.0 and q < 0.0:
+    if (th <= 0.0 and q < 0.0) or (th >= af.tail_strike_pitch_rad and q > 0.0):
         q = 0.0
     return (V, acc, q, tau)
 
@@ -210,20 +215,6 @@ def forces(state: PlantState, inp: PlantInputs, af: Airframe, env: Environment) 
         _tau(inp, v, a, q, af, env),
         u * math.sin(th) - w * math.cos(th),
         u * math.cos(th) + w * math.sin(th),
-    )
-
-
-def normal_force_n(state: PlantState, thrust_n: float, af: Airframe, env: Environment) -> float:
-    """Net vertical force N = L cos(gamma) - D sin(gamma) + T sin(theta) - m g (up positive)."""
-    th = state.pitch_rad
-    v, a = _air_relative(state.u_mps, state.w_mps, th, env)
-    lift, drag = lift_drag_n(v, a, af, env)
-    gamma = th - a
-    return (
-        lift * math.cos(gamma)
-        - drag * math.sin(gamma)
-        + thrust_n * math.sin(th)
-        - (af.mass_kg * env.g_mps2)
     )
 
 
@@ -299,9 +290,18 @@ def _ground_step(s: PlantState, T, inp, af, env, dt):
     V0 = s.u_mps * math.cos(th0) + s.w_mps * math.sin(th0)
     y0 = (s.x_m, V0, th0, s.q_radps)
     mv = V0 > 0.0
+    tail = af.tail_strike_pitch_rad
+    if th0 > tail:  # touched down nose-high: the tail meets the runway with the mains
+        y = _clamp_tail(y0, tail)
+        return _to_state(y), 0.0, PlantEvent("tail_strike", 0.0, pitch_rad=th0, x_m=y[0])
     if _ground_N(y0, T, af, env) >= 0.0 and V0 > 0.0:  # airborne at once
         return _airborne(y0, af, env), 0.0, _liftoff_event(y0, 0.0, env)
     y1 = _rk4(_ground_deriv, y0, dt, T, inp, af, env, mv)
+    t_tail = None
+    if th0 < tail < y1[2]:  # the tail reaches the runway inside the step: cut the step there
+        t_tail = _bisect(lambda h: _rk4(_ground_deriv, y0, h, T, inp, af, env, mv)[2] >= tail, dt)
+        dt = t_tail
+        y1 = _rk4(_ground_deriv, y0, dt, T, inp, af, env, mv)
     if _ground_N(y1, T, af, env) >= 0.0 and y1[1] > 0.0:
         t = _bisect(
             lambda h: _ground_N(_rk4(_ground_deriv, y0, h, T, inp, af, env, mv), T, af, env) >= 0.0,
@@ -312,15 +312,27 @@ def _ground_step(s: PlantState, T, inp, af, env, dt):
     if V0 > 0.0 and y1[1] < 0.0:  # friction stops the roll; it never reverses it
         t = _bisect(lambda h: _rk4(_ground_deriv, y0, h, T, inp, af, env, mv)[1] <= 0.0, dt)
         x, _V, th, q = _rk4(_ground_deriv, y0, t, T, inp, af, env, mv)
-        stopped = _clamp_nose((x, 0.0, th, q))
+        stopped = _clamp_tail(_clamp_nose((x, 0.0, th, q)), tail)
         return _to_state(stopped), t, PlantEvent("stopped", t, x_m=x, pitch_rad=th)
-    return _to_state(_clamp_nose(y1)), dt, None
+    if t_tail is not None:
+        y = _clamp_tail(y1, tail)
+        v_air = abs(y[1] + env.headwind_mps)
+        return _to_state(y), dt, PlantEvent("tail_strike", dt, 0.0, tail, v_air, y[0])
+    return _to_state(_clamp_tail(_clamp_nose(y1), tail)), dt, None
 
 
 def _clamp_nose(y):
     x, V, th, q = y
     if th < 0.0:
         return (x, V, 0.0, max(q, 0.0))
+    return y
+
+
+def _clamp_tail(y, tail_rad: float):
+    """On the tail: pitch at the tail-strike angle, the runway's reaction stops the nose-up rate."""
+    x, V, th, q = y
+    if th >= tail_rad:
+        return (x, V, tail_rad, min(q, 0.0))
     return y
 
 

@@ -789,6 +789,10 @@ class Px4Shell:
 
     # --- stepping ------------------------------------------------------------------------
 
+    def observe_plant(self, state: PlantState, forces: Forces) -> None:
+        """Take the plant's state and forces now (what telemetry and the land detector see)."""
+        self._plant, self._forces = state, forces
+
     def step(
         self, now_us: int, plant: PlantState, forces: Forces
     ) -> tuple[PlantInputs, list[Outgoing]]:

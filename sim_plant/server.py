@@ -37,12 +37,13 @@ from pathlib import Path
 
 from fw_offboard.config import Config, as_parameters
 from fw_offboard.mavlink.adapter import MavCodec
-from fw_offboard.records import ContactEvent, EventRecord
+from fw_offboard.records import EventRecord
 from fw_offboard.state import Command
 from fw_offboard.summary import SummaryBuilder
-from sim_plant.dynamics import PlantInputs, advance, forces
+from sim_plant.dynamics import Forces, PlantState
 from sim_plant.log_server import LogServer
-from sim_plant.observe import initial_plant_state, plant_record, vehicle_state
+from sim_plant.observe import initial_plant_state, vehicle_state
+from sim_plant.plant import Plant
 from sim_plant.px4_shell import PARAMS, SEV_WARNING, Outgoing, Px4Shell
 
 Address = tuple[str, int]
@@ -140,17 +141,20 @@ class SimServer:
             cfg, airborne=airborne, params=dict(options.params), speed_factor=options.speed
         )
         self.codec = MavCodec(1, 1, options.signing_key)
-        self.state = initial_plant_state(cfg)
-        self.forces = forces(self.state, PlantInputs(), cfg.airframe, cfg.environment)
+        self.plant = Plant(
+            cfg.airframe,
+            cfg.environment,
+            cfg.sim.physics_dt_s,
+            initial_plant_state(cfg),
+            held=self.shell.frozen,
+        )
         if airborne:
             f = self.forces
             self.shell.land_detector.prime(f.airspeed_mps, f.ground_speed_mps, -f.climb_rate_mps)
-        self.shell._plant, self.shell._forces = self.state, self.forces
-        self.dt_us = round(cfg.sim.physics_dt_s * 1e6)
-        self.control_every = max(1, round(cfg.sim.control_dt_s / cfg.sim.physics_dt_s))
-        self.time_us = 0
+        self.shell.observe_plant(self.state, self.forces)
+        self.dt_us = self.plant.dt_us
+        self.control_every = cfg.sim.substeps
         self.steps = 0
-        self.thrust_n = 0.0
         self.peers: OrderedDict[Address, int] = OrderedDict()
         self.stats = ServerStats()
         self.summary = SummaryBuilder(cfg)
@@ -324,6 +328,26 @@ class SimServer:
 
     # --- physics -------------------------------------------------------------------------
 
+    @property
+    def state(self) -> PlantState:
+        """The plant's truth state now."""
+        return self.plant.state
+
+    @property
+    def forces(self) -> Forces:
+        """What acts on the plant now."""
+        return self.plant.forces
+
+    @property
+    def thrust_n(self) -> float:
+        """The thrust applied over the last physics step."""
+        return self.plant.thrust_n
+
+    @property
+    def time_us(self) -> int:
+        """Sim time (the plant's)."""
+        return self.plant.time_us
+
     def step(self) -> None:
         """Advance the sim by one physics step, and send what is due."""
         now = self.time_us
@@ -331,28 +355,18 @@ class SimServer:
         self.send(out)
         if self.log_server is not None and self.log_server.streaming:
             self.send([Outgoing(n, f) for n, f in self.log_server.pending(LOG_DATA_PER_STEP)])
-        af, env = self.cfg.airframe, self.cfg.environment
-        if self.shell.frozen:
-            self.forces = forces(self.state, PlantInputs(), af, env)
-            self.thrust_n = 0.0
-        else:
-            r = advance(self.state, inputs, af, env, self.cfg.sim.physics_dt_s)
-            self.state, self.forces, self.thrust_n = r.state, r.forces, r.thrust_n
-            for e in r.events:
-                ts = now + round(e.dt_s * 1e6)
-                self.summary.contact(
-                    ContactEvent(e.kind, ts, e.x_m, e.airspeed_mps, e.pitch_rad, e.sink_mps)
-                )
-                if e.kind == "touchdown":
-                    self.touched_down = True
-                if e.kind == "stopped" and self.touched_down:
-                    self.stopped_after_touchdown = True
-                self.send(
-                    self.shell.on_contact(e.kind, e.x_m, e.airspeed_mps, e.pitch_rad, e.sink_mps)
-                )
-        self.time_us = now + self.dt_us
+        self.plant.held = self.shell.frozen
+        self.plant.step(inputs)
+        for e in self.plant.drain_contacts():
+            self.summary.contact(e)
+            if e.kind == "touchdown":
+                self.touched_down = True
+            if e.kind == "stopped" and self.touched_down:
+                self.stopped_after_touchdown = True
+            self.send(self.shell.on_contact(e.kind, e.x_m, e.airspeed_mps, e.pitch_rad, e.sink_mps))
+        self.plant.drain_events()  # the shell reports contacts in its own words
         self.steps += 1
-        self.shell._plant, self.shell._forces = self.state, self.forces
+        self.shell.observe_plant(self.state, self.forces)
         self.send(self.shell.telemetry(self.time_us))
         if self.steps % self.control_every == 0:
             self._control_period()
@@ -364,7 +378,7 @@ class SimServer:
         st = vehicle_state(
             self.state, self.forces, t, sh.armed, sh.offboard, sh.custom_mode, bool(sh.failsafe)
         )
-        rec = plant_record(self.state, self.forces, self.thrust_n, t)
+        rec = self.plant.record()
         self.summary.observe(st, None, rec)
         if self.touched_down and self.state.on_ground and abs(self.forces.ground_speed_mps) < 1e-3:
             self.stopped_after_touchdown = True

@@ -68,7 +68,7 @@ def test_mapping_throttle_and_elevator_sign():
 
 def test_positive_px4_elevator_pitches_the_nose_up():
     b = LockstepBridge(CFG, state=None)
-    b.state = type(b.state)(alt_m=20.0, u_mps=6.0, on_ground=False)
+    b.plant.state = type(b.state)(alt_m=20.0, u_mps=6.0, on_ground=False)
     for _ in range(25):
         out = b.on_actuator_controls(_controls(0.5, 1.0), ARMED)
     assert out.truth.state.q_radps > 0.0 and out.truth.state.pitch_rad > 0.0
