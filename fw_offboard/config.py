@@ -15,6 +15,11 @@ from dataclasses import dataclass, field, fields, is_dataclass, replace
 from pathlib import Path
 from typing import Any, Literal
 
+ScenarioName = Literal["takeoff", "landing", "mission"]
+if typing.TYPE_CHECKING:
+    from _typeshed import DataclassInstance
+_Section = typing.TypeVar("_Section", bound="DataclassInstance")
+
 
 class ConfigError(ValueError):
     """A configuration value or key that cannot be used; the message names the key."""
@@ -129,7 +134,7 @@ class Phases:
 class Scenario:
     """What to fly: take-off, landing (Table IV start) or the whole mission."""
 
-    name: Literal["takeoff", "landing", "mission"] = "mission"
+    name: ScenarioName = "mission"
     target_alt_m: float = 20.0
     hold_time_s: float = 10.0
     landing_alt_m: float = 50.0
@@ -189,7 +194,7 @@ class Config:
     sim: Sim = field(default_factory=Sim)
 
 
-def paper_config(scenario: str = "mission") -> Config:
+def paper_config(scenario: ScenarioName = "mission") -> Config:
     """The paper's own setup: Tables I to IV and its Gaussian pitch profile."""
     base = Config()
     return replace(
@@ -236,15 +241,16 @@ def validate(cfg: Config) -> Config:
             value = getattr(sub, f.name)
             if isinstance(value, float) and not math.isfinite(value):
                 raise ConfigError(f"{section.name}.{f.name}: must be finite, got {value}")
+
     for table, rule, ok in (
         (_POSITIVE, "must be > 0", lambda v: v > 0),
         (_NON_NEGATIVE, "must be >= 0", lambda v: v >= 0),
     ):
-        for section, names in table.items():
+        for section_name, names in table.items():
             for name in names.split():
-                value = getattr(getattr(cfg, section), name)
+                value = getattr(getattr(cfg, section_name), name)
                 if not ok(value):
-                    raise ConfigError(f"{section}.{name}: {rule}, got {value}")
+                    raise ConfigError(f"{section_name}.{name}: {rule}, got {value}")
     law = cfg.law
     if law.sat_M <= law.sat_L:
         raise ConfigError(f"law.sat_M: must be > law.sat_L ({law.sat_L}), got {law.sat_M}")
@@ -305,7 +311,7 @@ def _coerce(key: str, annotation: Any, value: Any) -> Any:
     raise ConfigError(f"{key}: unsupported field type")  # pragma: no cover
 
 
-def apply_overrides(cfg: Config, values: dict[str, Any], prefix: str = "") -> Config:
+def apply_overrides(cfg: _Section, values: dict[str, Any], prefix: str = "") -> _Section:
     """Return ``cfg`` with nested ``values`` (as from TOML) applied (types checked).
 
     Cross-field checks wait for :func:`validate`, so overrides may be given in any order.
@@ -317,7 +323,7 @@ def apply_overrides(cfg: Config, values: dict[str, Any], prefix: str = "") -> Co
         if key not in hints:
             raise ConfigError(f"{dotted}: unknown key")
         current = getattr(cfg, key)
-        if is_dataclass(current):
+        if is_dataclass(current) and not isinstance(current, type):
             if not isinstance(value, dict):
                 raise ConfigError(f"{dotted}: must be a table of keys")
             changes[key] = apply_overrides(current, value, f"{dotted}.")

@@ -12,6 +12,7 @@ from dataclasses import dataclass
 
 from fw_offboard.airframe import estimate_of, stall_speed_mps
 from fw_offboard.config import Config
+from fw_offboard.config import Reference as ReferenceConfig
 from fw_offboard.guidance import GlidePath, climb_rate_command, pitch_command, plan_glide_path
 from fw_offboard.law import Reference, unified_law
 from fw_offboard.phases import PhaseLimits, next_phase
@@ -20,6 +21,7 @@ from fw_offboard.reference import (
     PitchReference,
     PitchSample,
     SpeedReference,
+    SpeedSample,
     gaussian_pitch,
 )
 from fw_offboard.state import Command, VehicleState
@@ -35,6 +37,31 @@ class ControlStep:
     law: LawRecord
     phase: Phase
     phase_changed: bool
+
+
+@dataclass(frozen=True, slots=True)
+class Speeds:
+    """The scenario's target airspeeds (the paper's fractions of the law's V_stall)."""
+
+    v1_mps: float
+    vr_mps: float
+    vlof_mps: float
+    v2_mps: float
+    vref_mps: float
+    vtd_mps: float
+
+    @classmethod
+    def of(cls, ref: ReferenceConfig, v_stall_mps: float) -> Speeds:
+        """The speeds of reference config ``ref`` for a stall speed."""
+        vs = v_stall_mps
+        return cls(
+            ref.v1_frac * vs,
+            ref.vr_frac * vs,
+            ref.vlof_frac * vs,
+            ref.v2_frac * vs,
+            ref.vref_frac * vs,
+            ref.vtd_frac * vs,
+        )
 
 
 def start_phase(scenario: str) -> Phase:
@@ -60,19 +87,11 @@ class UnifiedController:
         self.env = cfg.environment
         ref = cfg.reference
         self.v_stall_mps = stall_speed_mps(self.airframe, self.env)
-        vs = self.v_stall_mps
-        self.speeds = {
-            "v1": ref.v1_frac * vs,
-            "vr": ref.vr_frac * vs,
-            "vlof": ref.vlof_frac * vs,
-            "v2": ref.v2_frac * vs,
-            "vref": ref.vref_frac * vs,
-            "vtd": ref.vtd_frac * vs,
-        }
+        self.speeds = Speeds.of(ref, self.v_stall_mps)
         sc, ph = cfg.scenario, cfg.phases
         self.limits = PhaseLimits(
-            v1_mps=self.speeds["v1"],
-            vr_mps=self.speeds["vr"],
+            v1_mps=self.speeds.v1_mps,
+            vr_mps=self.speeds.vr_mps,
             taxi_exit_frac=ph.taxi_exit_frac,
             target_alt_m=sc.target_alt_m,
             climb_capture_m=ph.climb_capture_m,
@@ -90,13 +109,13 @@ class UnifiedController:
             initial.pitch_rad, initial.q_radps, ref.pitch_filter_omega_radps, ref.pitch_filter_zeta
         )
         self.path: GlidePath | None = None
-        self._held: tuple[int, object, PitchSample] | None = None
+        self._held: tuple[int, SpeedSample, PitchSample] | None = None
         if self.phase == Phase.APPROACH:
             self.path = self._plan(initial, sc.glide_intercept_m)
 
     def _plan(self, st: VehicleState, intercept_m: float) -> GlidePath:
         alt0 = st.alt_m if self.cfg.scenario.name == "landing" else self.cfg.scenario.target_alt_m
-        return plan_glide_path(st.x_m, alt0, self.speeds["vtd"], self.cfg.reference, intercept_m)
+        return plan_glide_path(st.x_m, alt0, self.speeds.vtd_mps, self.cfg.reference, intercept_m)
 
     @property
     def done(self) -> bool:
@@ -112,13 +131,13 @@ class UnifiedController:
         """(target, accel limit, decel limit) for the current phase."""
         ref, s, P = self.cfg.reference, self.speeds, Phase
         targets = {
-            P.TAXI: s["v1"],
-            P.ACCELERATION: s["vlof"],
-            P.ROTATION: s["vlof"],
-            P.CLIMB: s["v2"],
-            P.ALTITUDE_HOLD: s["v2"],
-            P.APPROACH: s["vref"],
-            P.FLARE: s["vtd"],
+            P.TAXI: s.v1_mps,
+            P.ACCELERATION: s.vlof_mps,
+            P.ROTATION: s.vlof_mps,
+            P.CLIMB: s.v2_mps,
+            P.ALTITUDE_HOLD: s.v2_mps,
+            P.APPROACH: s.vref_mps,
+            P.FLARE: s.vtd_mps,
             P.TOUCHDOWN: 0.0,
             P.GROUND_ROLL: 0.0,
             P.STOPPED: 0.0,

@@ -75,12 +75,12 @@ def _draw(cols: dict[str, np.ndarray], title: str, path: Path, window=None) -> N
         ax.legend(loc="upper right", fontsize=7)
     if phase is not None and not np.all(np.isnan(phase)):
         ymax = axes[0].get_ylim()[1]
-        starts = [0, *list(np.nonzero(np.diff(phase))[0] + 1)]
-        for i in starts:
+        starts = [0, *(int(i) for i in np.nonzero(np.diff(phase))[0] + 1)]
+        for start in starts:
             axes[0].text(
-                t[i],
+                t[start],
                 ymax,
-                Phase(int(phase[i])).name.lower(),
+                Phase(int(phase[start])).name.lower(),
                 fontsize=6,
                 rotation=90,
                 va="top",

@@ -12,16 +12,40 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Protocol
 
 from fw_offboard.config import Config
 from fw_offboard.controller import UnifiedController
 from fw_offboard.links import Link, LinkLost
-from fw_offboard.records import EventRecord, Phase
+from fw_offboard.records import EventRecord, LawRecord, Phase, PlantRecord
+from fw_offboard.state import Command, VehicleState
 from fw_offboard.summary import SummaryBuilder
 
 #: How often the log is flushed to the OS (250 steps = 5 s of flight at 50 Hz).
 FLUSH_EVERY_STEPS = 250
+
+
+class LogSink(Protocol):
+    """Where the runner writes a flight (:class:`~fw_offboard.logs.flight_log.FlightLogWriter`)."""
+
+    def write_step(
+        self,
+        st: VehicleState,
+        cmd: Command,
+        plant: PlantRecord | None,
+        law: LawRecord | None,
+        /,
+    ) -> None:
+        """One control step's records."""
+        ...
+
+    def event(self, e: EventRecord) -> None:
+        """One logged event."""
+        ...
+
+    def flush(self) -> None:
+        """Make what is written so far durable."""
+        ...
 
 
 @dataclass(frozen=True, slots=True)
@@ -37,7 +61,7 @@ class RunResult:
 def run(
     cfg: Config,
     link: Link,
-    log: Any | None = None,
+    log: LogSink | None = None,
     *,
     clock: Callable[[], float] = time.perf_counter,
     progress: Callable[[float, float, str], None] | None = None,

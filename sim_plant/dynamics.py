@@ -271,7 +271,8 @@ def _air_step(s: PlantState, T, inp, af, env, dt):
     y0 = (s.x_m, s.alt_m, s.u_mps, s.w_mps, s.pitch_rad, s.q_radps)
     y1 = _rk4(_air_deriv, y0, dt, T, inp, af, env, c)
     if y1[1] >= -_CONTACT_TOL_M:
-        return PlantState(*y1, False), dt, None
+        x, h, u, w, th, q = y1
+        return PlantState(x, h, u, w, th, q, False), dt, None
     t = _bisect(lambda h: _rk4(_air_deriv, y0, h, T, inp, af, env, c)[1] < 0.0, dt)
     x, _h, u, w, th, q = _rk4(_air_deriv, y0, t, T, inp, af, env, c)
     st, ct = math.sin(th), math.cos(th)

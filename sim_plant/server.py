@@ -35,7 +35,9 @@ from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
-from fw_offboard.config import Config, as_parameters
+from fw_offboard.config import Config, ScenarioName, as_parameters
+from fw_offboard.logs.flight_log import FlightLogWriter
+from fw_offboard.logs.tlog import TlogWriter
 from fw_offboard.mavlink.adapter import MavCodec
 from fw_offboard.records import EventRecord
 from fw_offboard.state import Command
@@ -83,7 +85,7 @@ class ServerOptions:
         (default: the parent of ``out_dir``, where earlier runs' folders sit).
     """
 
-    scenario: str = "takeoff"
+    scenario: ScenarioName = "takeoff"
     target: Address = ("127.0.0.1", 14540)
     gcs: Address | None = None
     speed: float = 1.0
@@ -163,8 +165,8 @@ class SimServer:
         self.finished_reason: str | None = None
         self._signing_reported = 0
         self._next_signing_report_us = 0
-        self.log = None
-        self.tlog = None
+        self.log: FlightLogWriter | None = None
+        self.tlog: TlogWriter | None = None
         if options.out_dir is not None:
             self._open_logs(options.out_dir)
         log_dir = options.log_dir or (
@@ -175,9 +177,6 @@ class SimServer:
     # --- logs ----------------------------------------------------------------------------
 
     def _open_logs(self, out_dir: Path) -> None:
-        from fw_offboard.logs.flight_log import FlightLogWriter
-        from fw_offboard.logs.tlog import TlogWriter
-
         params: dict[str, float | int] = dict(as_parameters(self.cfg))
         for name, value in self.shell.params.items():  # PX4's own names, as PX4 logs them
             params[name] = int(value) if PARAMS[name].kind == "i" else float(value)

@@ -18,7 +18,7 @@ from __future__ import annotations
 import json
 import logging
 import math
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, fields
 from operator import attrgetter
 from pathlib import Path
@@ -201,7 +201,7 @@ class FlightLogWriter:
             fsync=fsync,
         )
         add = self._ulog.add_topic
-        self._vehicle_topics = tuple(
+        self._vehicle_topics: tuple[tuple[int, Callable[[VehicleState], tuple]], ...] = tuple(
             (add(t.name, t.fields), row)
             for t, row in (
                 (px4.VEHICLE_LOCAL_POSITION, px4.local_position_row),
@@ -211,7 +211,7 @@ class FlightLogWriter:
                 (px4.AIRSPEED_VALIDATED, px4.airspeed_validated_row),
             )
         )
-        self._command_topics = tuple(
+        self._command_topics: tuple[tuple[int, Callable[[Command], tuple]], ...] = tuple(
             (add(t.name, t.fields), row)
             for t, row in (
                 (px4.VEHICLE_ATTITUDE_SETPOINT, px4.attitude_setpoint_row),
@@ -278,10 +278,10 @@ class FlightLogWriter:
                     self._nonmonotonic(topic_id, ts)
             if command is not None:
                 tc = command.timestamp_us
-                for topic_id, row in self._command_topics:
+                for topic_id, command_row in self._command_topics:
                     if tc >= due[topic_id]:
                         due[topic_id] = tc + every[topic_id]
-                        put(topic_id, tc, row(command))
+                        put(topic_id, tc, command_row(command))
                     elif tc < last[topic_id]:
                         self._nonmonotonic(topic_id, tc)
             if plant is not None:

@@ -14,10 +14,11 @@ from __future__ import annotations
 
 import re
 import struct
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from importlib import metadata
 from pathlib import Path
+from typing import Any
 
 from fw_offboard.logs.atomic import PartFile, StreamedFile
 
@@ -218,9 +219,13 @@ class _Packer:
             "        raise _MismatchError\n"
             f"    return _pack({head}, ts, {', '.join(args)})\n"
         )
-        scope = {"_pack": packer.pack, "_enc": _encode_char, "_MismatchError": _MismatchError}
+        scope: dict[str, Any] = {
+            "_pack": packer.pack,
+            "_enc": _encode_char,
+            "_MismatchError": _MismatchError,
+        }
         exec(src, scope)  # source built from validated names and ints only
-        self.pack_values = scope["pack_values"]
+        self.pack_values: Callable[[int, Sequence[object]], bytes] = scope["pack_values"]
 
     def pack(self, timestamp_us: int, values: Sequence[object]) -> bytes:
         try:
