@@ -1,32 +1,46 @@
-"""Sensor models for PX4's simulator API, computed from the plant's truth state.
+"""PX4's simulator API messages (HIL_SENSOR, HIL_GPS, HIL_STATE_QUATERNION) of the plant.
 
-Pure functions of a :class:`PlantTruth` (state, forces and the applied thrust at one
-instant) and a :class:`SensorConfig`; :class:`SensorModel` adds optional, seeded noise
-and bias on top. The models (``docs/hil.md``, "Sensor models"):
-
-- Attitude: roll 0, pitch = plant pitch, yaw = the runway heading; body axes FRD.
-- Accelerometer: specific force (all non-gravitational forces / m) in body FRD, so about
-  (0, 0, -g) at rest on the runway.
-- Gyro: (0, q, 0) rad/s.
-- Magnetometer: a constant Earth field given in NED gauss at the home location (default:
-  PX4's SITL home in Zurich, WMM values), rotated into the body.
-- Barometer: ISA (1013.25 hPa, 15 C, -6.5 K/km at sea level) at home elevation + altitude;
-  pressure altitude is the ISA inverse of the pressure; temperature the ISA temperature.
-- Differential pressure: rho V^2 / 2 in hPa with the plant's own air density, so that
-  the pitot measures the dynamic pressure the aerodynamics act with.
-- GPS: flat-Earth lat/lon from the position along the runway heading, alt MSL in mm, NED
-  velocity in cm/s, 3D fix.
+The sensor physics is :mod:`sim_plant.sensors`, the one observation model that ``fw-sim``'s
+telemetry uses too (``docs/hil.md``, "Sensor models"); this module packs its readings into
+the messages' fields and units. :class:`SensorConfig` says where the runway is, the Earth
+field there, the GPS rate and accuracies, and the optional seeded noise and bias
+(:class:`~sim_plant.sensors.SensorNoise`, applied by :class:`~sim_plant.sensors.GaussianErrors`
+to the readings); :class:`SensorModel` builds the samples the bridge sends.
 """
 
 from __future__ import annotations
 
 import math
-import random
 from dataclasses import dataclass
 
 from fw_offboard.config import Environment
-from fw_offboard.px4 import quaternion_from_pitch
-from sim_plant.dynamics import Forces, PlantState
+from sim_plant.constants import EARTH_FIELD_NED_GAUSS, HOME, STANDARD_GRAVITY_MPS2, Home
+from sim_plant.sensors import (
+    GaussianErrors,
+    ImuReading,
+    ObservationModel,
+    PlantTruth,
+    SensorNoise,
+    Vec3,
+    attitude_quaternion,
+    isa_pressure_hpa,
+    pressure_altitude_m,
+    specific_force_frd,
+)
+
+__all__ = [
+    "ALL_SENSOR_BITS",
+    "GpsSample",
+    "HilSensorSample",
+    "PlantTruth",
+    "SensorConfig",
+    "SensorModel",
+    "StateQuaternionSample",
+    "attitude_quaternion",
+    "isa_pressure_hpa",
+    "pressure_altitude_m",
+    "specific_force_frd",
+]
 
 #: HIL_SENSOR ``fields_updated`` groups; PX4 takes a group only when all its bits are set.
 ACCEL_BITS = 0b111  # 7
@@ -36,18 +50,15 @@ BARO_BITS = 512 | 2048 | 4096  # abs pressure, pressure alt, temperature: 6656
 DIFF_PRESSURE_BITS = 1024
 ALL_SENSOR_BITS = ACCEL_BITS | GYRO_BITS | MAG_BITS | BARO_BITS | DIFF_PRESSURE_BITS
 
-# ISA sea-level constants
-ISA_P0_HPA = 1013.25
-ISA_T0_K = 288.15
-ISA_LAPSE_KPM = 0.0065
-_ISA_EXPONENT = 9.80665 * 0.0289644 / (8.3144598 * ISA_LAPSE_KPM)  # g M / (R L), ~5.2559
-EARTH_RADIUS_M = 6_371_000.0
+#: HIL_GPS fix type: 3D.
 GPS_FIX_3D = 3
 
 
 @dataclass(frozen=True, slots=True)
-class SensorConfig:
-    """Where the runway is, the Earth field there, sensor rates, and optional noise.
+class SensorConfig(SensorNoise):
+    """Where the runway is, the Earth field there, the GPS, and optional noise and bias.
+
+    The noise fields come first (inherited), so give every field by name.
 
     Parameters
     ----------
@@ -62,65 +73,28 @@ class SensorConfig:
         HIL_GPS rate (sim time).
     gps_eph_m, gps_epv_m, gps_satellites
         Reported accuracies and satellite count.
-    accel_noise_mps2, gyro_noise_radps, mag_noise_gauss, baro_noise_hpa,
-    diff_pressure_noise_hpa, gps_pos_noise_m, gps_vel_noise_mps
-        Standard deviations of white Gaussian noise (0 = off).
-    accel_bias_x_mps2, accel_bias_z_mps2, gyro_bias_y_radps, baro_bias_hpa
-        Constant biases added to the measurements.
-    seed
-        Seed of the noise generator (runs are repeatable).
+    accel_noise_mps2, ..., baro_bias_hpa, seed
+        Noise sigmas, biases and the seed: the fields of
+        :class:`~sim_plant.sensors.SensorNoise` (all off by default).
     """
 
-    home_lat_deg: float = 47.397742
-    home_lon_deg: float = 8.545594
-    home_alt_m: float = 488.0
+    home_lat_deg: float = HOME.lat_deg
+    home_lon_deg: float = HOME.lon_deg
+    home_alt_m: float = HOME.alt_amsl_m
     runway_heading_deg: float = 0.0
-    mag_north_gauss: float = 0.2148
-    mag_east_gauss: float = 0.0098
-    mag_down_gauss: float = 0.4292
+    mag_north_gauss: float = EARTH_FIELD_NED_GAUSS[0]
+    mag_east_gauss: float = EARTH_FIELD_NED_GAUSS[1]
+    mag_down_gauss: float = EARTH_FIELD_NED_GAUSS[2]
     gps_rate_hz: float = 10.0
     gps_eph_m: float = 0.3
     gps_epv_m: float = 0.4
     gps_satellites: int = 10
-    accel_noise_mps2: float = 0.0
-    gyro_noise_radps: float = 0.0
-    mag_noise_gauss: float = 0.0
-    baro_noise_hpa: float = 0.0
-    diff_pressure_noise_hpa: float = 0.0
-    gps_pos_noise_m: float = 0.0
-    gps_vel_noise_mps: float = 0.0
-    accel_bias_x_mps2: float = 0.0
-    accel_bias_z_mps2: float = 0.0
-    gyro_bias_y_radps: float = 0.0
-    baro_bias_hpa: float = 0.0
-    seed: int = 0
 
 
 @dataclass(frozen=True, slots=True)
-class PlantTruth:
-    """The plant at one instant: state, forces at that state, and the thrust acting."""
+class HilSensorSample(ImuReading):
+    """One HIL_SENSOR message: a reading in MAVLink's units (hPa, gauss) and its flags."""
 
-    time_usec: int
-    state: PlantState
-    forces: Forces
-    thrust_n: float
-
-
-Vec3 = tuple[float, float, float]
-
-
-@dataclass(frozen=True, slots=True)
-class HilSensorSample:
-    """One HIL_SENSOR message in SI-ish units (as MAVLink wants them: hPa, gauss)."""
-
-    time_usec: int
-    accel_frd_mps2: Vec3
-    gyro_frd_radps: Vec3
-    mag_frd_gauss: Vec3
-    abs_pressure_hpa: float
-    diff_pressure_hpa: float
-    pressure_alt_m: float
-    temperature_degc: float
     fields_updated: int = ALL_SENSOR_BITS
     sensor_id: int = 0
 
@@ -227,90 +201,14 @@ class StateQuaternionSample:
             "vz": _clamp_int(v[2] * 100.0, -32767, 32767),
             "ind_airspeed": cas,
             "true_airspeed": cas,
-            "xacc": _clamp_int(a[0] / 9.80665 * 1000.0, -32767, 32767),  # mG
-            "yacc": _clamp_int(a[1] / 9.80665 * 1000.0, -32767, 32767),
-            "zacc": _clamp_int(a[2] / 9.80665 * 1000.0, -32767, 32767),
+            "xacc": _clamp_int(a[0] / STANDARD_GRAVITY_MPS2 * 1000.0, -32767, 32767),  # mG
+            "yacc": _clamp_int(a[1] / STANDARD_GRAVITY_MPS2 * 1000.0, -32767, 32767),
+            "zacc": _clamp_int(a[2] / STANDARD_GRAVITY_MPS2 * 1000.0, -32767, 32767),
         }
 
 
 def _clamp_int(value: float, lo: int, hi: int) -> int:
     return int(min(max(round(value), lo), hi))
-
-
-# --- pure models ------------------------------------------------------------------------
-
-
-def specific_force_frd(truth: PlantTruth, mass_kg: float) -> Vec3:
-    """Accelerometer truth: (aero + thrust + runway) force / m in body FRD (m/s^2).
-
-    Lift and drag act in the stability axes (rotated by alpha); on the runway the
-    reaction R is vertical up and rolling friction horizontal against the motion.
-    """
-    f, th = truth.forces, truth.state.pitch_rad
-    a = f.alpha_rad
-    sa, ca, st, ct = math.sin(a), math.cos(a), math.sin(th), math.cos(th)
-    fx = f.lift_n * sa - f.drag_n * ca + truth.thrust_n
-    fz = -(f.lift_n * ca + f.drag_n * sa)
-    if truth.state.on_ground or f.normal_force_n > 0.0:  # runway, or a holding support
-        R, fric = f.normal_force_n, f.friction_n
-        fx += R * st - fric * ct  # up = (sin th, 0, -cos th); forward = (cos th, 0, sin th)
-        fz += -R * ct - fric * st
-    return (fx / mass_kg, 0.0, fz / mass_kg)
-
-
-#: Body FRD to NED, Hamilton (w, x, y, z): yaw = heading, then pitch; roll 0.
-attitude_quaternion = quaternion_from_pitch
-
-
-def ned_to_body(v_ned: Vec3, pitch_rad: float, heading_rad: float) -> Vec3:
-    """Rotate a NED vector into body FRD (roll 0): R^T = Ry(theta)^T Rz(psi)^T."""
-    n, e, d = v_ned
-    cp, sp = math.cos(heading_rad), math.sin(heading_rad)
-    x1, y1 = cp * n + sp * e, -sp * n + cp * e  # heading frame
-    ct, st = math.cos(pitch_rad), math.sin(pitch_rad)
-    return (ct * x1 - st * d, y1, st * x1 + ct * d)
-
-
-def isa_temperature_k(alt_msl_m: float) -> float:
-    """ISA temperature (troposphere) at a geometric altitude MSL."""
-    return ISA_T0_K - ISA_LAPSE_KPM * alt_msl_m
-
-
-def isa_pressure_hpa(alt_msl_m: float) -> float:
-    """ISA static pressure (hPa) at an altitude MSL: p0 (T / T0)^(g M / (R L))."""
-    return ISA_P0_HPA * (isa_temperature_k(alt_msl_m) / ISA_T0_K) ** _ISA_EXPONENT
-
-
-def pressure_altitude_m(pressure_hpa: float) -> float:
-    """The ISA altitude at which the static pressure is ``pressure_hpa``."""
-    return ISA_T0_K / ISA_LAPSE_KPM * (1.0 - (pressure_hpa / ISA_P0_HPA) ** (1.0 / _ISA_EXPONENT))
-
-
-def diff_pressure_hpa(airspeed_mps: float, rho_kgpm3: float) -> float:
-    """Pitot differential pressure rho V^2 / 2, in hPa."""
-    return 0.5 * rho_kgpm3 * airspeed_mps * airspeed_mps / 100.0
-
-
-def ned_position_m(state: PlantState, heading_rad: float) -> Vec3:
-    """Position from the runway start in NED (m)."""
-    return (state.x_m * math.cos(heading_rad), state.x_m * math.sin(heading_rad), -state.alt_m)
-
-
-def ned_velocity_mps(truth: PlantTruth, heading_rad: float) -> Vec3:
-    """Inertial velocity in NED (m/s) from the plant's ground speed and climb rate."""
-    v = truth.forces.ground_speed_mps
-    return (v * math.cos(heading_rad), v * math.sin(heading_rad), -truth.forces.climb_rate_mps)
-
-
-def geodetic(ned_m: Vec3, cfg: SensorConfig) -> tuple[float, float, float]:
-    """Flat-Earth (lat deg, lon deg, alt MSL m) of a NED offset from home."""
-    lat = cfg.home_lat_deg + math.degrees(ned_m[0] / EARTH_RADIUS_M)
-    coslat = math.cos(math.radians(cfg.home_lat_deg))
-    lon = cfg.home_lon_deg + math.degrees(ned_m[1] / (EARTH_RADIUS_M * coslat))
-    return lat, lon, cfg.home_alt_m - ned_m[2]
-
-
-# --- the model with noise ---------------------------------------------------------------
 
 
 class SensorModel:
@@ -331,64 +229,49 @@ class SensorModel:
         self.env = env
         self.mass_kg = mass_kg
         self.heading_rad = math.radians(cfg.runway_heading_deg)
-        self._rng = random.Random(cfg.seed)
-
-    def _n(self, sigma: float) -> float:
-        return self._rng.gauss(0.0, sigma) if sigma > 0.0 else 0.0
+        self.observe = ObservationModel(
+            env,
+            mass_kg,
+            Home(cfg.home_lat_deg, cfg.home_lon_deg, cfg.home_alt_m),
+            self.heading_rad,
+            (cfg.mag_north_gauss, cfg.mag_east_gauss, cfg.mag_down_gauss),
+        )
+        self.errors = GaussianErrors(cfg)
 
     def hil_sensor(self, truth: PlantTruth) -> HilSensorSample:
         """The HIL_SENSOR of ``truth``, all groups updated, id 0."""
-        c, s = self.cfg, truth.state
-        fx, fy, fz = specific_force_frd(truth, self.mass_kg)
-        na = c.accel_noise_mps2
-        accel = (fx + c.accel_bias_x_mps2 + self._n(na), fy + self._n(na))
-        accel = (*accel, fz + c.accel_bias_z_mps2 + self._n(na))
-        ng = c.gyro_noise_radps
-        gyro = (self._n(ng), s.q_radps + c.gyro_bias_y_radps + self._n(ng), self._n(ng))
-        mb = ned_to_body(
-            (c.mag_north_gauss, c.mag_east_gauss, c.mag_down_gauss), s.pitch_rad, self.heading_rad
-        )
-        nm = c.mag_noise_gauss
-        mag = (mb[0] + self._n(nm), mb[1] + self._n(nm), mb[2] + self._n(nm))
-        alt_msl = c.home_alt_m + s.alt_m
-        p = isa_pressure_hpa(alt_msl) + c.baro_bias_hpa + self._n(c.baro_noise_hpa)
-        dp = diff_pressure_hpa(truth.forces.airspeed_mps, self.env.rho_kgpm3)
-        dp += self._n(c.diff_pressure_noise_hpa)
+        r = self.errors.imu(self.observe.imu(truth))
         return HilSensorSample(
-            time_usec=truth.time_usec,
-            accel_frd_mps2=accel,
-            gyro_frd_radps=gyro,
-            mag_frd_gauss=mag,
-            abs_pressure_hpa=p,
-            diff_pressure_hpa=dp,
-            pressure_alt_m=pressure_altitude_m(p),
-            temperature_degc=isa_temperature_k(alt_msl) - 273.15,
+            r.time_usec,
+            r.accel_frd_mps2,
+            r.gyro_frd_radps,
+            r.mag_frd_gauss,
+            r.abs_pressure_hpa,
+            r.diff_pressure_hpa,
+            r.temperature_degc,
         )
 
     def hil_gps(self, truth: PlantTruth) -> GpsSample:
         """The HIL_GPS of ``truth`` (3D fix)."""
         c = self.cfg
-        npos, nvel = c.gps_pos_noise_m, c.gps_vel_noise_mps
-        n, e, d = ned_position_m(truth.state, self.heading_rad)
-        lat, lon, alt = geodetic((n + self._n(npos), e + self._n(npos), d + self._n(npos)), c)
-        vn, ve, vd = ned_velocity_mps(truth, self.heading_rad)
-        vel = (vn + self._n(nvel), ve + self._n(nvel), vd + self._n(nvel))
+        r = self.errors.gps(self.observe.gps(truth))
+        lat, lon, alt = r.geodetic()
         return GpsSample(
-            truth.time_usec, lat, lon, alt, vel, c.gps_eph_m, c.gps_epv_m, c.gps_satellites
+            r.time_usec, lat, lon, alt, r.vel_ned_mps, c.gps_eph_m, c.gps_epv_m, c.gps_satellites
         )
 
     def hil_state_quaternion(self, truth: PlantTruth) -> StateQuaternionSample:
         """Ground truth of ``truth`` (no noise)."""
-        s = truth.state
-        lat, lon, alt = geodetic(ned_position_m(s, self.heading_rad), self.cfg)
+        r = self.observe.read(truth)
+        lat, lon, alt = r.gps.geodetic()
         return StateQuaternionSample(
             time_usec=truth.time_usec,
-            quaternion_wxyz=attitude_quaternion(s.pitch_rad, self.heading_rad),
-            rates_frd_radps=(0.0, s.q_radps, 0.0),
+            quaternion_wxyz=r.attitude_wxyz,
+            rates_frd_radps=r.imu.gyro_frd_radps,
             lat_deg=lat,
             lon_deg=lon,
             alt_msl_m=alt,
-            vel_ned_mps=ned_velocity_mps(truth, self.heading_rad),
-            airspeed_mps=truth.forces.airspeed_mps,
-            accel_frd_mps2=specific_force_frd(truth, self.mass_kg),
+            vel_ned_mps=r.gps.vel_ned_mps,
+            airspeed_mps=r.true_airspeed_mps,  # = the indicated one (sim_plant.sensors)
+            accel_frd_mps2=r.imu.accel_frd_mps2,
         )

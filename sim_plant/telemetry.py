@@ -4,6 +4,9 @@ The builders take a :class:`TelemetryInput` (the plant truth plus the shell's st
 return the field values of one MAVLink message, ready for ``MavCodec.encode``. Geometry: the
 runway points north (heading 0), so x along the runway is NED north, ``z = -alt``, and the
 global position is the home position moved north by x. Timestamps are sim time since boot.
+The sensor physics (specific force, ISA baro, pitot, magnetometer, geodetic position) is
+:mod:`sim_plant.sensors`, the observation model the HIL bridge uses too; the builders here
+only pack its readings.
 
 :class:`StreamRates` holds PX4's ONBOARD-mode default rates (``mavlink_main.cpp
 configure_streams_to_default``) and the changes made by SET_MESSAGE_INTERVAL, and says which
@@ -17,11 +20,12 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
+from fw_offboard.config import Environment
 from fw_offboard.px4 import quaternion_from_pitch
 from sim_plant.attitude_loop import AttitudeTarget
+from sim_plant.constants import HOME, Home
 from sim_plant.dynamics import Forces, PlantState
-
-EARTH_RADIUS_M = 6_371_000.0
+from sim_plant.sensors import ObservationModel, PlantTruth, SensorReading
 
 # MAVLink enum values used here (common.xml), kept as numbers so this module stays pure.
 MAV_TYPE_FIXED_WING = 1
@@ -29,15 +33,6 @@ MAV_AUTOPILOT_PX4 = 12
 MAV_LANDED_STATE_ON_GROUND = 1
 MAV_LANDED_STATE_IN_AIR = 2
 MAV_VTOL_STATE_UNDEFINED = 0
-
-
-@dataclass(frozen=True, slots=True)
-class Home:
-    """Where the runway starts (PX4 SITL's default home, Zurich), runway heading north."""
-
-    lat_deg: float = 47.397742
-    lon_deg: float = 8.545594
-    alt_amsl_m: float = 488.0
 
 
 @dataclass(frozen=True, slots=True)
@@ -66,6 +61,8 @@ class TelemetryInput:
         Airframe mass, for the specific force.
     mav_type : int
         The MAV_TYPE parameter.
+    environment : Environment
+        The plant's environment (its air density is the pitot's).
     """
 
     time_us: int
@@ -80,6 +77,12 @@ class TelemetryInput:
     target: AttitudeTarget | None
     mass_kg: float
     mav_type: int = MAV_TYPE_FIXED_WING
+    environment: Environment = Environment()
+
+    def reading(self, home: Home = HOME) -> SensorReading:
+        """What the plant's sensors read (the runway north of ``home``), noise-free."""
+        model = ObservationModel(self.environment, self.mass_kg, home)
+        return model.read(PlantTruth(self.time_us, self.plant, self.forces, self.thrust_n))
 
 
 def _ms(t: TelemetryInput) -> int:
@@ -120,7 +123,7 @@ def attitude(t: TelemetryInput) -> dict[str, Any]:
 
 def attitude_quaternion(t: TelemetryInput) -> dict[str, Any]:
     """ATTITUDE_QUATERNION: body FRD -> NED, w x y z."""
-    w, x, y, z = quaternion_from_pitch(t.plant.pitch_rad)
+    w, x, y, z = t.reading().attitude_wxyz
     return {
         "time_boot_ms": _ms(t),
         "q1": w,
@@ -136,53 +139,45 @@ def attitude_quaternion(t: TelemetryInput) -> dict[str, Any]:
 
 def local_position_ned(t: TelemetryInput) -> dict[str, Any]:
     """LOCAL_POSITION_NED: x north along the runway, z = -alt, vz = -climb rate."""
-    return {
-        "time_boot_ms": _ms(t),
-        "x": t.plant.x_m,
-        "y": 0.0,
-        "z": -t.plant.alt_m,
-        "vx": t.forces.ground_speed_mps,
-        "vy": 0.0,
-        "vz": -t.forces.climb_rate_mps,
-    }
-
-
-def lat_lon_deg(x_north_m: float, home: Home) -> tuple[float, float]:
-    """Latitude and longitude of a point ``x_north_m`` north of home."""
-    return home.lat_deg + math.degrees(x_north_m / EARTH_RADIUS_M), home.lon_deg
+    gps = t.reading().gps
+    (x, y, z), (vx, vy, vz) = gps.position_ned_m, gps.vel_ned_mps
+    return {"time_boot_ms": _ms(t), "x": x, "y": y, "z": z, "vx": vx, "vy": vy, "vz": vz}
 
 
 def global_position_int(t: TelemetryInput, home: Home) -> dict[str, Any]:
     """GLOBAL_POSITION_INT: degE7, mm, cm/s; heading 0 (north)."""
-    lat, lon = lat_lon_deg(t.plant.x_m, home)
+    gps = t.reading(home).gps
+    lat, lon, alt = gps.geodetic()
+    vn, ve, vd = gps.vel_ned_mps
     return {
         "time_boot_ms": _ms(t),
         "lat": _i(lat * 1e7, -(2**31), 2**31 - 1),
         "lon": _i(lon * 1e7, -(2**31), 2**31 - 1),
-        "alt": _i((home.alt_amsl_m + t.plant.alt_m) * 1000.0, -(2**31), 2**31 - 1),
+        "alt": _i(alt * 1000.0, -(2**31), 2**31 - 1),
         "relative_alt": _i(t.plant.alt_m * 1000.0, -(2**31), 2**31 - 1),
-        "vx": _i(t.forces.ground_speed_mps * 100.0, -32768, 32767),
-        "vy": 0,
-        "vz": _i(-t.forces.climb_rate_mps * 100.0, -32768, 32767),
+        "vx": _i(vn * 100.0, -32768, 32767),
+        "vy": _i(ve * 100.0, -32768, 32767),
+        "vz": _i(vd * 100.0, -32768, 32767),
         "hdg": 0,
     }
 
 
 def vfr_hud(t: TelemetryInput, home: Home) -> dict[str, Any]:
     """VFR_HUD: airspeed, groundspeed, heading, throttle in %, alt AMSL, climb."""
+    r = t.reading(home)
     return {
-        "airspeed": t.forces.airspeed_mps,
+        "airspeed": r.indicated_airspeed_mps,
         "groundspeed": abs(t.forces.ground_speed_mps),
         "heading": 0,
         "throttle": _i(t.throttle * 100.0, 0, 100),
-        "alt": home.alt_amsl_m + t.plant.alt_m,
-        "climb": t.forces.climb_rate_mps,
+        "alt": r.gps.geodetic()[2],
+        "climb": -r.gps.vel_ned_mps[2],
     }
 
 
 def altitude(t: TelemetryInput, home: Home) -> dict[str, Any]:
     """ALTITUDE: AMSL, local (= relative to home) and the clearance above the runway."""
-    amsl = home.alt_amsl_m + t.plant.alt_m
+    amsl = t.reading(home).gps.geodetic()[2]
     return {
         "time_usec": t.time_us,
         "altitude_monotonic": amsl,
@@ -194,51 +189,25 @@ def altitude(t: TelemetryInput, home: Home) -> dict[str, Any]:
     }
 
 
-def specific_force_body(t: TelemetryInput) -> tuple[float, float, float]:
-    """What an accelerometer reads (body FRD, m/s^2): non-gravitational force over mass.
-
-    Aerodynamic force (lift and drag in the wind axes, alpha from the forces), thrust along
-    body x, and on the runway its reaction R (up) and rolling friction (backwards). At rest
-    on level ground this is (0, 0, -g).
-    """
-    f, th, m = t.forces, t.plant.pitch_rad, t.mass_kg
-    a = f.alpha_rad
-    sa, ca, st, ct = math.sin(a), math.cos(a), math.sin(th), math.cos(th)
-    fx = f.lift_n * sa - f.drag_n * ca + t.thrust_n
-    fz = -(f.drag_n * sa + f.lift_n * ca)
-    if t.plant.on_ground:
-        fx += f.normal_force_n * st - f.friction_n * ct
-        fz += -f.normal_force_n * ct - f.friction_n * st
-    return fx / m, 0.0, fz / m
-
-
-def _pressure_hpa(alt_amsl_m: float) -> float:
-    """ISA static pressure."""
-    return 1013.25 * (1.0 - 2.25577e-5 * alt_amsl_m) ** 5.25588
-
-
 def highres_imu(t: TelemetryInput, home: Home) -> dict[str, Any]:
-    """HIGHRES_IMU: specific force and rates (body FRD), a fixed earth field, baro, airspeed."""
-    ax, ay, az = specific_force_body(t)
-    th = t.plant.pitch_rad
-    mag_n, mag_d = 0.21, 0.42  # gauss, NED (about Zurich's field)
-    amsl = home.alt_amsl_m + t.plant.alt_m
-    rho = 1.225
+    """HIGHRES_IMU: specific force and rates (body FRD), the Earth field, baro, pitot."""
+    r = t.reading(home).imu
+    (ax, ay, az), (gx, gy, gz), (mx, my, mz) = r.accel_frd_mps2, r.gyro_frd_radps, r.mag_frd_gauss
     return {
         "time_usec": t.time_us,
         "xacc": ax,
         "yacc": ay,
         "zacc": az,
-        "xgyro": 0.0,
-        "ygyro": t.plant.q_radps,
-        "zgyro": 0.0,
-        "xmag": mag_n * math.cos(th) - mag_d * math.sin(th),
-        "ymag": 0.0,
-        "zmag": mag_n * math.sin(th) + mag_d * math.cos(th),
-        "abs_pressure": _pressure_hpa(amsl),
-        "diff_pressure": 0.5 * rho * t.forces.airspeed_mps**2 / 100.0,
-        "pressure_alt": amsl,
-        "temperature": 15.0 - 0.0065 * amsl,
+        "xgyro": gx,
+        "ygyro": gy,
+        "zgyro": gz,
+        "xmag": mx,
+        "ymag": my,
+        "zmag": mz,
+        "abs_pressure": r.abs_pressure_hpa,
+        "diff_pressure": r.diff_pressure_hpa,
+        "pressure_alt": r.pressure_alt_m,
+        "temperature": r.temperature_degc,
         "fields_updated": 0x1FFF,
         "id": 0,
     }
