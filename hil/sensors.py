@@ -20,6 +20,7 @@ from sim_plant.sensors import (
     ImuReading,
     ObservationModel,
     PlantTruth,
+    SensorErrors,
     SensorNoise,
     Vec3,
     attitude_quaternion,
@@ -236,7 +237,7 @@ class SensorModel:
             self.heading_rad,
             (cfg.mag_north_gauss, cfg.mag_east_gauss, cfg.mag_down_gauss),
         )
-        self.errors = GaussianErrors(cfg)
+        self.errors: SensorErrors = GaussianErrors(cfg)  # the seam for noise and bias
 
     def hil_sensor(self, truth: PlantTruth) -> HilSensorSample:
         """The HIL_SENSOR of ``truth``, all groups updated, id 0."""
