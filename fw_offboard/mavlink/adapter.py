@@ -10,6 +10,7 @@ connection strings pymavlink and MAVSDK users write.
 from __future__ import annotations
 
 import contextlib
+import enum
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -23,6 +24,65 @@ MAV_TYPE_FIXED_WING = _mav.MAV_TYPE_FIXED_WING
 MAV_TYPE_GCS = _mav.MAV_TYPE_GCS
 MAV_AUTOPILOT_PX4 = _mav.MAV_AUTOPILOT_PX4
 MAV_AUTOPILOT_INVALID = _mav.MAV_AUTOPILOT_INVALID
+
+
+class MavCmd(enum.IntEnum):
+    """MAV_CMD values the project sends or answers (from pymavlink's generated enums)."""
+
+    DO_SET_MODE = _mav.MAV_CMD_DO_SET_MODE
+    COMPONENT_ARM_DISARM = _mav.MAV_CMD_COMPONENT_ARM_DISARM
+    SET_MESSAGE_INTERVAL = _mav.MAV_CMD_SET_MESSAGE_INTERVAL
+    REQUEST_MESSAGE = _mav.MAV_CMD_REQUEST_MESSAGE
+
+
+class MavResult(enum.IntEnum):
+    """MAV_RESULT: the result of a COMMAND_ACK."""
+
+    ACCEPTED = _mav.MAV_RESULT_ACCEPTED
+    TEMPORARILY_REJECTED = _mav.MAV_RESULT_TEMPORARILY_REJECTED
+    DENIED = _mav.MAV_RESULT_DENIED
+    UNSUPPORTED = _mav.MAV_RESULT_UNSUPPORTED
+    FAILED = _mav.MAV_RESULT_FAILED
+    IN_PROGRESS = _mav.MAV_RESULT_IN_PROGRESS
+    # common.xml's 6; this pymavlink's generated common lacks it
+    CANCELLED = getattr(_mav, "MAV_RESULT_CANCELLED", 6)
+
+
+class MavModeFlag(enum.IntFlag):
+    """MAV_MODE_FLAG bits of HEARTBEAT.base_mode (and DO_SET_MODE param1)."""
+
+    CUSTOM_MODE_ENABLED = _mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+    SAFETY_ARMED = _mav.MAV_MODE_FLAG_SAFETY_ARMED
+
+
+class MavLandedState(enum.IntEnum):
+    """MAV_LANDED_STATE of EXTENDED_SYS_STATE.landed_state."""
+
+    UNDEFINED = _mav.MAV_LANDED_STATE_UNDEFINED
+    ON_GROUND = _mav.MAV_LANDED_STATE_ON_GROUND
+    IN_AIR = _mav.MAV_LANDED_STATE_IN_AIR
+
+
+class MavState(enum.IntEnum):
+    """MAV_STATE of HEARTBEAT.system_status (the values the project sends)."""
+
+    ACTIVE = _mav.MAV_STATE_ACTIVE
+
+
+class AttitudeTargetTypemask(enum.IntFlag):
+    """ATTITUDE_TARGET_TYPEMASK: the bits of SET_ATTITUDE_TARGET.type_mask."""
+
+    BODY_ROLL_RATE_IGNORE = _mav.ATTITUDE_TARGET_TYPEMASK_BODY_ROLL_RATE_IGNORE
+    BODY_PITCH_RATE_IGNORE = _mav.ATTITUDE_TARGET_TYPEMASK_BODY_PITCH_RATE_IGNORE
+    BODY_YAW_RATE_IGNORE = _mav.ATTITUDE_TARGET_TYPEMASK_BODY_YAW_RATE_IGNORE
+    # common.xml's 32 (use thrust_body); this pymavlink's generated common lacks it
+    THRUST_BODY_SET = getattr(_mav, "ATTITUDE_TARGET_TYPEMASK_THRUST_BODY_SET", 32)
+    THROTTLE_IGNORE = _mav.ATTITUDE_TARGET_TYPEMASK_THROTTLE_IGNORE
+    ATTITUDE_IGNORE = _mav.ATTITUDE_TARGET_TYPEMASK_ATTITUDE_IGNORE
+
+
+#: MAVLink 2 HEARTBEAT.mavlink_version.
+MAVLINK_VERSION = 3
 
 
 class SigningKeyError(ValueError):
