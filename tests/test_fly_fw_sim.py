@@ -1,13 +1,15 @@
-"""Two processes on loopback: ``fw-sim`` (plant truth) and ``fw-offboard fly`` (this link).
+"""``fw-offboard fly`` (this link) against ``fw-sim`` (plant truth).
 
 - the mission flown over MAVLink has the embedded mission's outcome within tolerances,
-  judged from fw-sim's plant-side summary.json;
-- killing fw-offboard mid-climb: fw-sim leaves OFFBOARD within COM_OF_LOSS_T + 0.2 s of the
-  last setpoint and flies its failsafe (watched on fw-sim's GCS output).
+  judged from fw-sim's plant-side summary.json (in one process, on the harness's sim clock);
+- two processes on loopback: killing fw-offboard mid-climb, fw-sim leaves OFFBOARD within
+  COM_OF_LOSS_T + 0.2 s of the last setpoint and flies its failsafe (watched on fw-sim's
+  GCS output).
 """
 
 from __future__ import annotations
 
+import argparse
 import json
 import os
 import signal
@@ -23,6 +25,9 @@ from fw_offboard.config import load_config
 from fw_offboard.links.embedded import EmbeddedLink
 from fw_offboard.mavlink.adapter import MavCodec
 from fw_offboard.runner import run
+from sim_plant.server import ServerOptions
+from tests.harness import LINK_ADDR, Harness
+from tests.harness import fly as fly_on_harness
 from tests.log_checks import check_csv, check_tlog, check_ulog
 from tests.ports import free_udp_port
 
@@ -86,21 +91,20 @@ def _reap(*procs: subprocess.Popen) -> None:
         p.communicate(timeout=10)
 
 
-def test_mission_two_processes_matches_embedded(tmp_path):
+def test_mission_over_fw_sim_matches_embedded(tmp_path):
+    """``fw-offboard fly mission`` (run_fly, logs and all) against fw-sim's server, both on
+    the harness's one sim clock: exact, and no wall-clock window to miss."""
     d1, d2 = tmp_path / "D1", tmp_path / "D2"
-    listen, port = free_udp_port(), free_udp_port()
-    # Faster than real time, PX4's 1 s proof-of-life window is 1/SPEED s of wall time, which a
-    # loaded 2-core CI machine can stall past; this test is about the flight, the kill test
-    # below about the 1 s failsafe, so here the window is 5 s of sim time.
-    sim = fw_sim(listen, port, d1, "--exit-after-stop", loss_timeout_s=5.0)
-    off = fly("mission", port, d2)
-    try:
-        out, err = off.communicate(timeout=60)
-        assert off.returncode == 0, err
-        sim.wait(timeout=30)
-        assert sim.returncode == 0, sim.stderr.read() if sim.stderr else ""
-    finally:
-        _reap(off, sim)
+    opts = ServerOptions(
+        target=LINK_ADDR, out_dir=d1, exit_after_stop=True, params={"COM_OF_LOSS_T": 1.0}
+    )
+    h = Harness(load_config(), opts)
+    args = argparse.Namespace(
+        connect="udpin:127.0.0.1:14540", setpoint=None, rate=None, heartbeat_timeout=10.0,
+        signing_key=None, out=d2,
+    )  # fmt: skip
+    assert fly_on_harness(args, load_config(sets=["scenario.name=mission"]), h) == 0
+    h.server.close(0.0)
     truth = json.loads((d1 / "summary.json").read_text())
     mine = json.loads((d2 / "summary.json").read_text())
     # what must hold, from the plant's truth
