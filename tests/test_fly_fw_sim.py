@@ -22,6 +22,7 @@ from pathlib import Path
 import pytest
 
 from fw_offboard.config import load_config
+from fw_offboard.links import LinkLost
 from fw_offboard.links.embedded import EmbeddedLink
 from fw_offboard.mavlink.adapter import MavCodec
 from fw_offboard.runner import run
@@ -203,3 +204,48 @@ def test_kill_offboard_mid_climb_failsafe_within_loss_time(tmp_path):
     assert all(md != OFFBOARD for _, md in later)
     truth = json.loads((tmp_path / "D1" / "summary.json").read_text())
     assert truth["offboard_losses"] == 1
+
+
+class _KillWhenClimbing:
+    """The runner's link until the first state above 5 m in OFFBOARD: then it "dies"."""
+
+    def __init__(self, link) -> None:
+        self.link = link
+
+    def __getattr__(self, name):
+        return getattr(self.link, name)
+
+    def receive(self):
+        st = self.link.receive()
+        if st.offboard and st.alt_m > 5.0:
+            raise LinkLost("killed mid-climb")
+        return st
+
+
+def test_kill_offboard_mid_climb_failsafe_exact_on_the_harness():
+    """The kill test in one process on one sim clock: PX4's COM_OF_LOSS_T to the step."""
+    cfg = load_config(sets=["scenario.name=takeoff", "scenario.hold_time_s=60"])
+    h = Harness(cfg, ServerOptions(target=LINK_ADDR, params={"COM_OF_LOSS_T": 1.0}))
+    h.link.connect()
+    h.link.start()
+    run(cfg, _KillWhenClimbing(h.link))
+    t_sp_s = h.link.stats.last_setpoint_wall_s  # the link's clock is the sim clock
+    h.kill_link()
+    shell = h.server.shell
+    assert shell.offboard and shell.failsafe is None
+    assert h.run_until(lambda: shell.failsafe is not None, 5.0), "no failsafe"
+    dt = cfg.sim.physics_dt_s
+    # the shell decides at the start of a step (the clock reads its end): COM_OF_LOSS_T = 1 s
+    # is exceeded at the first step that starts more than 1 s after the last setpoint
+    delay_s = h.clock.t_s - dt - t_sp_s
+    assert 1.0 < delay_s <= 1.0 + dt + 1e-9, delay_s
+    assert 1.0 - 0.03 <= delay_s <= 1.0 + 0.2  # the two-process test's bound
+    t_fs = h.clock.t_s
+    alts = []
+    while h.clock.t_s - t_fs < 5.0:
+        h.run_sim(0.1)
+        if h.clock.t_s - t_fs > 1.5:
+            alts.append(h.server.state.alt_m)
+            assert not shell.offboard
+    assert min(alts) > 3.0
+    assert shell.counters.offboard_losses == 1

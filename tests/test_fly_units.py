@@ -178,3 +178,67 @@ def test_latency_recorder_percentiles():
     assert rec.percentile_ms(50) == pytest.approx(0.5)
     assert rec.percentile_ms(99) == pytest.approx(0.99)
     assert rec.percentile_ms(100) == pytest.approx(1.0)
+
+
+def test_px4_setpoint_rule_verdicts():
+    from fw_offboard.px4_setpoint import Verdict, decide_attitude_target
+
+    q1 = (1.0, 0.0, 0.0, 0.0)
+    d = decide_attitude_target(128, q1, (0.0, 0.05, 0.0), 0.4)
+    assert d.accepted and d.use_rates and not d.use_attitude and d.throttle == 0.4
+    assert d.body_rates_radps == (0.0, 0.05, 0.0)
+    d = decide_attitude_target(7, q1, (math.nan, math.nan, math.nan), 0.4)
+    assert d.accepted and d.use_attitude and math.isnan(d.body_rates_radps[1])
+    # attitude wins when both are given: the roll/pitch rates are not used (nor checked)
+    d = decide_attitude_target(0, q1, (math.nan, math.nan, 0.1), 0.4)
+    assert d.accepted and d.use_attitude and not d.use_rates and d.body_rates_radps[2] == 0.1
+    assert decide_attitude_target(128 | 2, q1, (0, 0, 0), 0.5).verdict is Verdict.NO_SETPOINT
+    # no thrust source: neither proof of life nor flown (PX4 PR #27627)
+    d = decide_attitude_target(7 | 64, q1, (0, 0, 0), 0.5)
+    assert d.verdict is Verdict.NO_THRUST and not d.proof_of_life
+    # THRUST_BODY_SET: thrust_body[0] is the forward throttle; absent, no thrust
+    assert decide_attitude_target(7 | 64 | 32, q1, (0, 0, 0), 0.9, (0.3, 0, 0)).throttle == 0.3
+    assert not decide_attitude_target(7 | 32, q1, (0, 0, 0), 0.9).accepted
+    assert decide_attitude_target(7, (0.9, 0, 0, 0), (0, 0, 0), 0.5).verdict is Verdict.REJECTED
+
+
+def test_mavlink_constants_come_from_pymavlink_enums():
+    from fw_offboard import px4_setpoint as rule
+    from fw_offboard.links import mavlink as ml
+    from fw_offboard.mavlink.adapter import AttitudeTargetTypemask as T
+    from fw_offboard.mavlink.adapter import enum_value
+
+    assert ml.MAV_CMD_DO_SET_MODE == enum_value("MAV_CMD_DO_SET_MODE") == 176
+    assert enum_value("MAV_CMD_COMPONENT_ARM_DISARM") == ml.MAV_CMD_COMPONENT_ARM_DISARM
+    assert enum_value("MAV_CMD_SET_MESSAGE_INTERVAL") == ml.MAV_CMD_SET_MESSAGE_INTERVAL
+    assert enum_value("MAV_RESULT_IN_PROGRESS") == ml.MAV_RESULT_IN_PROGRESS
+    assert enum_value("MAV_MODE_FLAG_SAFETY_ARMED") == ml.MAV_MODE_FLAG_SAFETY_ARMED
+    assert ml.result_name(1) == "TEMPORARILY_REJECTED" and ml.result_name(9) == "RESULT_9"
+    assert (rule.ROLL_RATE_IGNORE, rule.PITCH_RATE_IGNORE, rule.YAW_RATE_IGNORE) == (
+        T.BODY_ROLL_RATE_IGNORE,
+        T.BODY_PITCH_RATE_IGNORE,
+        T.BODY_YAW_RATE_IGNORE,
+    )
+    assert (rule.THRUST_BODY_SET, rule.THROTTLE_IGNORE, rule.ATTITUDE_IGNORE) == (
+        T.THRUST_BODY_SET,
+        T.THROTTLE_IGNORE,
+        T.ATTITUDE_IGNORE,
+    )
+
+
+def test_alpha_from_the_air_relative_velocity():
+    pitch, vx, climb = 0.15, 6.0, 0.8
+    calm = vehicle_state(Telemetry(0, 0.0, -10.0, vx, -climb, pitch, 0.0, math.hypot(vx, climb)))
+    assert calm.alpha_rad == pytest.approx(pitch - math.atan2(climb, vx), abs=1e-12)
+    # 2 m/s of head wind: 2 m/s more airspeed than ground speed, same attitude and climb
+    va = math.hypot(vx + 2.0, climb)
+    windy = vehicle_state(Telemetry(0, 0.0, -10.0, vx, -climb, pitch, 0.0, va))
+    assert windy.alpha_rad == pytest.approx(pitch - math.atan2(climb, vx + 2.0), abs=1e-12)
+    assert (windy.u_mps, windy.w_mps) == (calm.u_mps, calm.w_mps)  # inertial, unchanged
+    # a reported wind is used as it is (tail wind of 1 m/s)
+    tel = Telemetry(0, 0.0, -10.0, vx, -climb, pitch, 0.0, 0.0, wind_n_mps=1.0)
+    assert vehicle_state(tel).alpha_rad == pytest.approx(pitch - math.atan2(climb, vx - 1.0))
+    # calm air within the airspeed reading's resolution: exactly the inertial alpha
+    near = vehicle_state(Telemetry(0, 0.0, -10.0, vx, -climb, pitch, 0.0, calm.airspeed_mps + 0.05))
+    u, w = body_velocity(vx, climb, pitch)
+    assert near.alpha_rad == math.atan2(w, u)
