@@ -80,6 +80,8 @@ class SetpointDecision:
         One line when not accepted.
     use_attitude, use_rates : bool
         The branch PX4 takes (at most one is True; both False unless accepted).
+    rates_given : bool
+        The mask gives body rates (bits 1 and 2 clear), whichever branch won.
     q_wxyz : tuple of 4 float
         The attitude (body FRD to NED) when ``use_attitude``, else the unit quaternion.
     body_rates_radps : tuple of 3 float
@@ -96,6 +98,7 @@ class SetpointDecision:
     q_wxyz: tuple[float, float, float, float] = (1.0, 0.0, 0.0, 0.0)
     body_rates_radps: tuple[float, float, float] = (math.nan, math.nan, math.nan)
     throttle: float = math.nan
+    rates_given: bool = False
 
     @property
     def accepted(self) -> bool:
@@ -145,7 +148,8 @@ def decide_attitude_target(
     """
     mask = int(type_mask) & 0xFF
     use_att = not mask & ATTITUDE_IGNORE
-    use_rates = not use_att and not mask & ROLL_RATE_IGNORE and not mask & PITCH_RATE_IGNORE
+    rates_given = not mask & ROLL_RATE_IGNORE and not mask & PITCH_RATE_IGNORE
+    use_rates = not use_att and rates_given
     if not use_att and not use_rates:
         return SetpointDecision(Verdict.NO_SETPOINT, "neither attitude nor body rates given")
     if mask & THRUST_BODY_SET:
@@ -186,6 +190,7 @@ def decide_attitude_target(
         q_wxyz=quat,
         body_rates_radps=(out[0], out[1], out[2]),
         throttle=t,
+        rates_given=bool(rates_given),
     )
 
 

@@ -191,7 +191,8 @@ def test_px4_setpoint_rule_verdicts():
     assert d.accepted and d.use_attitude and math.isnan(d.body_rates_radps[1])
     # attitude wins when both are given: the roll/pitch rates are not used (nor checked)
     d = decide_attitude_target(0, q1, (math.nan, math.nan, 0.1), 0.4)
-    assert d.accepted and d.use_attitude and not d.use_rates and d.body_rates_radps[2] == 0.1
+    assert d.accepted and d.use_attitude and not d.use_rates and d.rates_given
+    assert d.body_rates_radps[2] == 0.1
     assert decide_attitude_target(128 | 2, q1, (0, 0, 0), 0.5).verdict is Verdict.NO_SETPOINT
     # no thrust source: neither proof of life nor flown (PX4 PR #27627)
     d = decide_attitude_target(7 | 64, q1, (0, 0, 0), 0.5)
