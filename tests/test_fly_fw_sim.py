@@ -1,13 +1,15 @@
-"""Two processes on loopback: ``fw-sim`` (plant truth) and ``fw-offboard fly`` (this link).
+"""``fw-offboard fly`` (this link) against ``fw-sim`` (plant truth).
 
 - the mission flown over MAVLink has the embedded mission's outcome within tolerances,
-  judged from fw-sim's plant-side summary.json;
-- killing fw-offboard mid-climb: fw-sim leaves OFFBOARD within COM_OF_LOSS_T + 0.2 s of the
-  last setpoint and flies its failsafe (watched on fw-sim's GCS output).
+  judged from fw-sim's plant-side summary.json (in one process, on the harness's sim clock);
+- two processes on loopback: killing fw-offboard mid-climb, fw-sim leaves OFFBOARD within
+  COM_OF_LOSS_T + 0.2 s of the last setpoint and flies its failsafe (watched on fw-sim's
+  GCS output).
 """
 
 from __future__ import annotations
 
+import argparse
 import json
 import os
 import signal
@@ -20,9 +22,13 @@ from pathlib import Path
 import pytest
 
 from fw_offboard.config import load_config
+from fw_offboard.links import LinkLost
 from fw_offboard.links.embedded import EmbeddedLink
 from fw_offboard.mavlink.adapter import MavCodec
 from fw_offboard.runner import run
+from sim_plant.server import ServerOptions
+from tests.harness import LINK_ADDR, Harness
+from tests.harness import fly as fly_on_harness
 from tests.log_checks import check_csv, check_tlog, check_ulog
 from tests.ports import free_udp_port
 
@@ -86,21 +92,20 @@ def _reap(*procs: subprocess.Popen) -> None:
         p.communicate(timeout=10)
 
 
-def test_mission_two_processes_matches_embedded(tmp_path):
+def test_mission_over_fw_sim_matches_embedded(tmp_path):
+    """``fw-offboard fly mission`` (run_fly, logs and all) against fw-sim's server, both on
+    the harness's one sim clock: exact, and no wall-clock window to miss."""
     d1, d2 = tmp_path / "D1", tmp_path / "D2"
-    listen, port = free_udp_port(), free_udp_port()
-    # Faster than real time, PX4's 1 s proof-of-life window is 1/SPEED s of wall time, which a
-    # loaded 2-core CI machine can stall past; this test is about the flight, the kill test
-    # below about the 1 s failsafe, so here the window is 5 s of sim time.
-    sim = fw_sim(listen, port, d1, "--exit-after-stop", loss_timeout_s=5.0)
-    off = fly("mission", port, d2)
-    try:
-        out, err = off.communicate(timeout=60)
-        assert off.returncode == 0, err
-        sim.wait(timeout=30)
-        assert sim.returncode == 0, sim.stderr.read() if sim.stderr else ""
-    finally:
-        _reap(off, sim)
+    opts = ServerOptions(
+        target=LINK_ADDR, out_dir=d1, exit_after_stop=True, params={"COM_OF_LOSS_T": 1.0}
+    )
+    h = Harness(load_config(), opts)
+    args = argparse.Namespace(
+        connect="udpin:127.0.0.1:14540", setpoint=None, rate=None, heartbeat_timeout=10.0,
+        signing_key=None, out=d2,
+    )  # fmt: skip
+    assert fly_on_harness(args, load_config(sets=["scenario.name=mission"]), h) == 0
+    h.server.close(0.0)
     truth = json.loads((d1 / "summary.json").read_text())
     mine = json.loads((d2 / "summary.json").read_text())
     # what must hold, from the plant's truth
@@ -199,3 +204,48 @@ def test_kill_offboard_mid_climb_failsafe_within_loss_time(tmp_path):
     assert all(md != OFFBOARD for _, md in later)
     truth = json.loads((tmp_path / "D1" / "summary.json").read_text())
     assert truth["offboard_losses"] == 1
+
+
+class _KillWhenClimbing:
+    """The runner's link until the first state above 5 m in OFFBOARD: then it "dies"."""
+
+    def __init__(self, link) -> None:
+        self.link = link
+
+    def __getattr__(self, name):
+        return getattr(self.link, name)
+
+    def receive(self):
+        st = self.link.receive()
+        if st.offboard and st.alt_m > 5.0:
+            raise LinkLost("killed mid-climb")
+        return st
+
+
+def test_kill_offboard_mid_climb_failsafe_exact_on_the_harness():
+    """The kill test in one process on one sim clock: PX4's COM_OF_LOSS_T to the step."""
+    cfg = load_config(sets=["scenario.name=takeoff", "scenario.hold_time_s=60"])
+    h = Harness(cfg, ServerOptions(target=LINK_ADDR, params={"COM_OF_LOSS_T": 1.0}))
+    h.link.connect()
+    h.link.start()
+    run(cfg, _KillWhenClimbing(h.link))
+    t_sp_s = h.link.stats.last_setpoint_wall_s  # the link's clock is the sim clock
+    h.kill_link()
+    shell = h.server.shell
+    assert shell.offboard and shell.failsafe is None
+    assert h.run_until(lambda: shell.failsafe is not None, 5.0), "no failsafe"
+    dt = cfg.sim.physics_dt_s
+    # the shell decides at the start of a step (the clock reads its end): COM_OF_LOSS_T = 1 s
+    # is exceeded at the first step that starts more than 1 s after the last setpoint
+    delay_s = h.clock.t_s - dt - t_sp_s
+    assert 1.0 < delay_s <= 1.0 + dt + 1e-9, delay_s
+    assert 1.0 - 0.03 <= delay_s <= 1.0 + 0.2  # the two-process test's bound
+    t_fs = h.clock.t_s
+    alts = []
+    while h.clock.t_s - t_fs < 5.0:
+        h.run_sim(0.1)
+        if h.clock.t_s - t_fs > 1.5:
+            alts.append(h.server.state.alt_m)
+            assert not shell.offboard
+    assert min(alts) > 3.0
+    assert shell.counters.offboard_losses == 1
