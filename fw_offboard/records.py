@@ -97,14 +97,16 @@ class ContactEvent:
     sink_mps: float
 
 
-def describe_contact(e: ContactEvent) -> str:
-    """One log line for a contact event."""
+def describe_contact(e: ContactEvent, seen_in: str = "") -> str:
+    """One log line for a contact event (``seen_in``: e.g. "telemetry", named after the kind)."""
+    kind = {"touchdown": "touchdown", "liftoff": "lift-off", "tail_strike": "tail strike"}.get(
+        e.kind, e.kind
+    )
+    head = f"{kind} ({seen_in}) at" if seen_in else f"{kind} at"
     if e.kind == "touchdown":
-        return (
-            f"touchdown at x={e.x_m:.2f} m, sink {e.sink_mps:.3f} m/s, pitch {e.pitch_rad:.3f} rad"
-        )
+        return f"{head} x={e.x_m:.2f} m, sink {e.sink_mps:.3f} m/s, pitch {e.pitch_rad:.3f} rad"
     if e.kind == "liftoff":
-        return f"lift-off at x={e.x_m:.2f} m, airspeed {e.airspeed_mps:.2f} m/s"
+        return f"{head} x={e.x_m:.2f} m, airspeed {e.airspeed_mps:.2f} m/s"
     if e.kind == "tail_strike":
-        return f"tail strike at x={e.x_m:.2f} m, pitch {e.pitch_rad:.3f} rad"
-    return f"stopped at x={e.x_m:.2f} m"
+        return f"{head} x={e.x_m:.2f} m, pitch {e.pitch_rad:.3f} rad"
+    return f"{head} x={e.x_m:.2f} m"

@@ -36,8 +36,9 @@ from fw_offboard.airframe import lift_drag_n  # noqa: E402
 from fw_offboard.config import Config  # noqa: E402
 from fw_offboard.links.mavlink import px4_check_attitude_target  # noqa: E402
 from fw_offboard.mavlink.adapter import MavCodec, message_id  # noqa: E402
-from sim_plant.dynamics import PlantInputs, advance, forces  # noqa: E402
+from sim_plant.dynamics import PlantInputs, PlantState  # noqa: E402
 from sim_plant.observe import initial_plant_state  # noqa: E402
+from sim_plant.plant import Plant  # noqa: E402
 
 OFFBOARD = 6 << 16
 POSCTL = 3 << 16
@@ -81,7 +82,12 @@ class FakeAutopilot:
         self.port = self.sock.getsockname()[1]
         self.target = target
         self.codec = MavCodec(1, 1, opts.signing_key)
-        self.state = initial_plant_state(self.cfg)
+        self.plant = Plant(
+            self.cfg.airframe,
+            self.cfg.environment,
+            opts.physics_dt_s,
+            initial_plant_state(self.cfg),
+        )
         self.inputs = PlantInputs()
         self.armed = opts.scenario == "landing"
         self.mode = POSCTL if self.armed else MANUAL
@@ -138,7 +144,7 @@ class FakeAutopilot:
 
     def _telemetry(self, mid: int) -> None:
         s, t_ms = self.state, int(round(self.t_s * 1000))
-        f = forces(s, self.inputs, self.cfg.airframe, self.cfg.environment)
+        f = self.plant.forces_under(self.inputs)
         if mid == message_id("ATTITUDE"):
             self._send(
                 "ATTITUDE",
@@ -225,24 +231,32 @@ class FakeAutopilot:
             self.last_sp_t = self.t_s
             self.sp = (m["type_mask"], tuple(m["q"]), m["body_pitch_rate"], m["thrust"])
 
+    @property
+    def state(self) -> PlantState:
+        """The plant's truth state now."""
+        return self.plant.state
+
     # --- shell
     def _inputs(self) -> PlantInputs:
-        s, af = self.state, self.cfg.airframe
+        s, af, sp = self.state, self.cfg.airframe, self.cfg.setpoint
         if not self.armed:
             return PlantInputs(0.0, 0.0)
         if self.mode == OFFBOARD and self.sp is not None:
             mask, q, rate, thrust = self.sp
             if not mask & 128:
                 theta_sp = 2 * math.atan2(q[2], q[0])
-                rate = (theta_sp - s.pitch_rad) / 0.4
-            return PlantInputs(thrust * af.thrust_max_n, (rate - s.q_radps) / 0.1)
+                rate = (theta_sp - s.pitch_rad) / sp.attitude_time_constant_s
+            return PlantInputs(
+                thrust * af.thrust_max_n, (rate - s.q_radps) / sp.rate_time_constant_s
+            )
         if s.on_ground:
             return PlantInputs(0.0, 0.0)
         # failsafe / hold: level-ish climb at 0.05 rad with trim thrust + margin
-        f = forces(s, self.inputs, af, self.cfg.environment)
+        f = self.plant.forces_under(self.inputs)
         _, drag = lift_drag_n(f.airspeed_mps, f.alpha_rad, af, self.cfg.environment)
-        rate = (0.05 - s.pitch_rad) / 0.4
-        return PlantInputs(min(drag + 2.0, af.thrust_max_n), (rate - s.q_radps) / 0.1)
+        rate = (0.05 - s.pitch_rad) / sp.attitude_time_constant_s
+        tau = (rate - s.q_radps) / sp.rate_time_constant_s
+        return PlantInputs(min(drag + 2.0, af.thrust_max_n), tau)
 
     def _tick(self) -> None:
         o = self.opts
@@ -257,10 +271,7 @@ class FakeAutopilot:
                 self.mode = MANUAL
                 self.offboard_left_at = self.t_s
         self.inputs = self._inputs()
-        r = advance(
-            self.state, self.inputs, self.cfg.airframe, self.cfg.environment, o.physics_dt_s
-        )
-        self.state = r.state
+        self.plant.step(self.inputs)
         self.t_s += o.physics_dt_s
         if o.mute_after_s is not None and self.t_s >= o.mute_after_s:
             return

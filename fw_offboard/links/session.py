@@ -40,7 +40,7 @@ from fw_offboard.links.link_types import (
     TlogSink,
 )
 from fw_offboard.links.setpoint import attitude_target, hold_command, px4_check_attitude_target
-from fw_offboard.links.telemetry import ContactTracker, Telemetry, describe_contact, vehicle_state
+from fw_offboard.links.telemetry import ContactTracker, Telemetry, vehicle_state
 from fw_offboard.links.transport import ByteTransport, UrlTransport, epoch_s, monotonic_s
 from fw_offboard.mavlink.adapter import (
     MAV_AUTOPILOT_INVALID,
@@ -51,7 +51,7 @@ from fw_offboard.mavlink.adapter import (
     MavState,
     Message,
 )
-from fw_offboard.records import ContactEvent, EventRecord, PlantRecord
+from fw_offboard.records import ContactEvent, EventRecord, PlantRecord, describe_contact
 from fw_offboard.state import Command, VehicleState
 
 DEFAULT_URL = "udpin:127.0.0.1:14540"
@@ -324,7 +324,7 @@ class MavlinkSession:
         self._last_progress_wall = self._wall()
         for c in self._contacts.update(st):
             self._pending_contacts.append(c)
-            self._events.append(EventRecord(c.timestamp, "INFO", describe_contact(c)))
+            self._events.append(EventRecord(c.timestamp, "INFO", describe_contact(c, "telemetry")))
         return st
 
     def _next_state(self, wall_deadline: float | None = None) -> VehicleState | None:

@@ -172,18 +172,6 @@ class ContactTracker:
         return out
 
 
-def describe_contact(c: ContactEvent) -> str:
-    """The one-line event text of a contact seen in the telemetry."""
-    if c.kind == "touchdown":
-        return (
-            f"touchdown (telemetry) at x={c.x_m:.2f} m, sink {c.sink_mps:.3f} m/s, "
-            f"pitch {c.pitch_rad:.3f} rad"
-        )
-    if c.kind == "liftoff":
-        return f"lift-off (telemetry) at x={c.x_m:.2f} m, airspeed {c.airspeed_mps:.2f} m/s"
-    return f"stopped (telemetry) at x={c.x_m:.2f} m"
-
-
 __all__ = [
     "CALM_AIR_TOL_MPS",
     "MIN_AIRSPEED_MPS",
@@ -191,6 +179,5 @@ __all__ = [
     "Telemetry",
     "air_relative_velocity",
     "body_velocity",
-    "describe_contact",
     "vehicle_state",
 ]
