@@ -139,6 +139,14 @@ class Scenario:
     max_time_s: float = 400.0
 
 
+#: PX4's rate-loop time constant the setpoint mapping assumes, s: ``tau = (q_sp - q) / this``.
+#: The one source for :class:`Setpoint` and for fw-sim's shell (its SIM_PR_TC default).
+RATE_TIME_CONSTANT_S = 0.1
+#: PX4's attitude-loop time constant (``FW_P_TC``), s: ``q_sp = (theta_sp - theta) / this``.
+#: The one source for :class:`Setpoint` and for fw-sim's shell (its FW_P_TC default).
+ATTITUDE_TIME_CONSTANT_S = 0.4
+
+
 @dataclass(frozen=True, slots=True)
 class Setpoint:
     """How the law's (T, tau) becomes a PX4 setpoint (``docs/law.md``, "Reaching PX4").
@@ -149,8 +157,8 @@ class Setpoint:
     """
 
     mode: Literal["rates", "attitude"] = "rates"
-    rate_time_constant_s: float = 0.1
-    attitude_time_constant_s: float = 0.4
+    rate_time_constant_s: float = RATE_TIME_CONSTANT_S
+    attitude_time_constant_s: float = ATTITUDE_TIME_CONSTANT_S
     rate_hz: float = 50.0
 
 

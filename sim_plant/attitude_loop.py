@@ -8,11 +8,12 @@ pitch_accel_radps2)``), so the loop ends in a pitch acceleration rather than an 
   and ``FW_P_RMAX_NEG``, 60 deg/s each);
 - rate loop: ``tau = (q_sp - q) / rate_time_constant_s``, limited to ``+-tau_max_radps2``.
 
-The two time constants must match ``fw_offboard.config.Setpoint`` (0.1 s and 0.4 s): the
-offboard side turns its law's tau into ``q_sp = q + 0.1 tau``, which this rate loop turns back
-into exactly tau. The tau limit (20 rad/s^2) is about what the airframe's elevator (+-0.35 rad,
-``C_m_delta_e`` -0.99, Jyy 0.35 kg m^2) gives at the landing speed of 5.2 m/s, and well above
-what the unified law asks for (a few rad/s^2).
+The two time constants default to ``fw_offboard.config.RATE_TIME_CONSTANT_S`` and
+``ATTITUDE_TIME_CONSTANT_S``, the ones :class:`fw_offboard.config.Setpoint` maps with: the
+offboard side turns its law's tau into ``q_sp = q + rate_time_constant_s * tau``, which this
+rate loop turns back into exactly tau. The tau limit (20 rad/s^2) is about what the
+airframe's elevator (+-0.35 rad, ``C_m_delta_e`` -0.99, Jyy 0.35 kg m^2) gives at the
+landing speed of 5.2 m/s, and well above what the unified law asks for (a few rad/s^2).
 
 Offboard body-rate setpoints go straight to the rate loop, without the attitude loop's rate
 limit, as in PX4 (the FW rate controller takes ``vehicle_rates_setpoint`` as is).
@@ -23,6 +24,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from fw_offboard.config import ATTITUDE_TIME_CONSTANT_S, RATE_TIME_CONSTANT_S
 from fw_offboard.px4 import pitch_from_quaternion
 
 
@@ -33,17 +35,19 @@ class AttitudeLoopGains:
     Attributes
     ----------
     attitude_time_constant_s : float
-        Attitude loop time constant (PX4 ``FW_P_TC``, 0.4 s).
+        Attitude loop time constant (PX4 ``FW_P_TC``; default
+        ``fw_offboard.config.ATTITUDE_TIME_CONSTANT_S``).
     rate_time_constant_s : float
-        Rate loop time constant: tau = (q_sp - q) / this (0.1 s).
+        Rate loop time constant: tau = (q_sp - q) / this (default
+        ``fw_offboard.config.RATE_TIME_CONSTANT_S``).
     pitch_rate_max_pos_radps, pitch_rate_max_neg_radps : float
         Limits on the attitude loop's rate setpoint, nose up and nose down (60 deg/s).
     tau_max_radps2 : float
         Limit on the pitch acceleration the rate loop commands.
     """
 
-    attitude_time_constant_s: float = 0.4
-    rate_time_constant_s: float = 0.1
+    attitude_time_constant_s: float = ATTITUDE_TIME_CONSTANT_S
+    rate_time_constant_s: float = RATE_TIME_CONSTANT_S
     pitch_rate_max_pos_radps: float = math.radians(60.0)
     pitch_rate_max_neg_radps: float = math.radians(60.0)
     tau_max_radps2: float = 20.0

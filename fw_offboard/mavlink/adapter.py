@@ -12,6 +12,7 @@ from __future__ import annotations
 import contextlib
 import time
 from dataclasses import dataclass, field
+from enum import IntEnum, IntFlag
 from pathlib import Path
 from typing import Any
 
@@ -337,3 +338,96 @@ class Transport:
     def close(self) -> None:
         """Close the connection."""
         self._conn.close()
+
+
+# ======================================================================================
+# MAVLink constants of fw-sim's PX4 shell (sim_plant/px4_shell), from pymavlink's
+# generated enums so the shell hard-codes no MAVLink number. Begin of block.
+# ======================================================================================
+
+
+class MavCmd(IntEnum):
+    """MAV_CMD entries the shell answers."""
+
+    DO_SET_MODE = _mav.MAV_CMD_DO_SET_MODE
+    COMPONENT_ARM_DISARM = _mav.MAV_CMD_COMPONENT_ARM_DISARM
+    GET_MESSAGE_INTERVAL = _mav.MAV_CMD_GET_MESSAGE_INTERVAL
+    SET_MESSAGE_INTERVAL = _mav.MAV_CMD_SET_MESSAGE_INTERVAL
+    REQUEST_MESSAGE = _mav.MAV_CMD_REQUEST_MESSAGE
+    REQUEST_PROTOCOL_VERSION = _mav.MAV_CMD_REQUEST_PROTOCOL_VERSION
+    REQUEST_AUTOPILOT_CAPABILITIES = _mav.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES
+
+
+class MavResult(IntEnum):
+    """MAV_RESULT: a COMMAND_ACK's result."""
+
+    ACCEPTED = _mav.MAV_RESULT_ACCEPTED
+    TEMPORARILY_REJECTED = _mav.MAV_RESULT_TEMPORARILY_REJECTED
+    DENIED = _mav.MAV_RESULT_DENIED
+    UNSUPPORTED = _mav.MAV_RESULT_UNSUPPORTED
+    FAILED = _mav.MAV_RESULT_FAILED
+
+
+class MavModeFlag(IntFlag):
+    """MAV_MODE_FLAG: the bits of HEARTBEAT base_mode."""
+
+    CUSTOM_MODE_ENABLED = _mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+    AUTO_ENABLED = _mav.MAV_MODE_FLAG_AUTO_ENABLED
+    GUIDED_ENABLED = _mav.MAV_MODE_FLAG_GUIDED_ENABLED
+    STABILIZE_ENABLED = _mav.MAV_MODE_FLAG_STABILIZE_ENABLED
+    SAFETY_ARMED = _mav.MAV_MODE_FLAG_SAFETY_ARMED
+
+
+class MavState(IntEnum):
+    """MAV_STATE: HEARTBEAT system_status."""
+
+    STANDBY = _mav.MAV_STATE_STANDBY
+    ACTIVE = _mav.MAV_STATE_ACTIVE
+    CRITICAL = _mav.MAV_STATE_CRITICAL
+    FLIGHT_TERMINATION = _mav.MAV_STATE_FLIGHT_TERMINATION
+
+
+class MavSeverity(IntEnum):
+    """MAV_SEVERITY: STATUSTEXT severity."""
+
+    CRITICAL = _mav.MAV_SEVERITY_CRITICAL
+    WARNING = _mav.MAV_SEVERITY_WARNING
+    NOTICE = _mav.MAV_SEVERITY_NOTICE
+    INFO = _mav.MAV_SEVERITY_INFO
+
+
+class MavParamType(IntEnum):
+    """MAV_PARAM_TYPE: a PARAM_VALUE's param_type."""
+
+    INT32 = _mav.MAV_PARAM_TYPE_INT32
+    REAL32 = _mav.MAV_PARAM_TYPE_REAL32
+
+
+class MavProtocolCapability(IntFlag):
+    """MAV_PROTOCOL_CAPABILITY: AUTOPILOT_VERSION capability bits."""
+
+    MISSION_FLOAT = _mav.MAV_PROTOCOL_CAPABILITY_MISSION_FLOAT
+    PARAM_FLOAT = _mav.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT
+    MISSION_INT = _mav.MAV_PROTOCOL_CAPABILITY_MISSION_INT
+    COMMAND_INT = _mav.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
+    PARAM_ENCODE_BYTEWISE = _mav.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE
+    SET_ATTITUDE_TARGET = _mav.MAV_PROTOCOL_CAPABILITY_SET_ATTITUDE_TARGET
+    SET_POSITION_TARGET_LOCAL_NED = _mav.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
+    MAVLINK2 = _mav.MAV_PROTOCOL_CAPABILITY_MAVLINK2
+
+
+class AttitudeTargetTypemask(IntFlag):
+    """ATTITUDE_TARGET_TYPEMASK: the bits of SET_ATTITUDE_TARGET's type_mask."""
+
+    BODY_ROLL_RATE_IGNORE = _mav.ATTITUDE_TARGET_TYPEMASK_BODY_ROLL_RATE_IGNORE
+    BODY_PITCH_RATE_IGNORE = _mav.ATTITUDE_TARGET_TYPEMASK_BODY_PITCH_RATE_IGNORE
+    BODY_YAW_RATE_IGNORE = _mav.ATTITUDE_TARGET_TYPEMASK_BODY_YAW_RATE_IGNORE
+    # common.xml has THRUST_BODY_SET (32) since 2021; this pymavlink's enum may lack it
+    THRUST_BODY_SET = getattr(_mav, "ATTITUDE_TARGET_TYPEMASK_THRUST_BODY_SET", 32)
+    THROTTLE_IGNORE = _mav.ATTITUDE_TARGET_TYPEMASK_THROTTLE_IGNORE
+    ATTITUDE_IGNORE = _mav.ATTITUDE_TARGET_TYPEMASK_ATTITUDE_IGNORE
+
+
+# ======================================================================================
+# End of the PX4-shell constants block.
+# ======================================================================================
