@@ -373,3 +373,28 @@ def test_other_client_ids_and_own_echo_ignored(sim: InProcessSim) -> None:
     own = Client(system=1, component=1)
     assert sim.push(own.arm()) == []
     assert not sim.shell.armed
+
+
+def test_setpoint_acceptance_rule_is_one_pure_function() -> None:
+    from sim_plant.px4_shell.setpoint_filter import Verdict, decide_attitude_target
+
+    q, r = (1.0, 0.0, 0.0, 0.0), (0.0, 0.1, 0.0)
+    d = decide_attitude_target(0, q, r, 0.5, None, 0.2)
+    assert d.verdict is Verdict.ACCEPT and d.throttle == 0.5 and d.refreshes_proof_of_life
+    d = decide_attitude_target(64, q, r, 0.9, None, 0.2)  # ignores thrust: keeps the last
+    assert d.verdict is Verdict.ACCEPT and d.throttle == 0.2 and not d.refreshes_proof_of_life
+    assert decide_attitude_target(128 | 1, q, r, 0.5, None, 0.2).verdict is Verdict.IGNORE
+    not_unit = decide_attitude_target(0, (1.0, 1.0, 0.0, 0.0), r, 0.5, None, 0.2)
+    assert not_unit.verdict is Verdict.REJECT
+    assert decide_attitude_target(0, q, r, 1.5, None, 0.2).verdict is Verdict.REJECT
+    d = decide_attitude_target(32 | 64, q, r, math.nan, [0.7, 0.0, 0.0], 0.2)  # thrust_body
+    assert d.verdict is Verdict.ACCEPT and d.throttle == 0.7 and d.refreshes_proof_of_life
+
+
+def test_observe_plant_is_what_telemetry_sees(sim: InProcessSim) -> None:
+    from sim_plant.dynamics import PlantState
+
+    sh = sim.shell
+    state = PlantState(x_m=12.0, alt_m=3.0, u_mps=6.0, on_ground=False)
+    sh.observe_plant(state, sim.server.forces)
+    assert sh._plant is state and sh._forces is sim.server.forces
