@@ -398,3 +398,13 @@ def test_observe_plant_is_what_telemetry_sees(sim: InProcessSim) -> None:
     state = PlantState(x_m=12.0, alt_m=3.0, u_mps=6.0, on_ground=False)
     sh.observe_plant(state, sim.server.forces)
     assert sh._plant is state and sh._forces is sim.server.forces
+
+
+def test_shell_events_are_event_records(sim: InProcessSim) -> None:
+    from fw_offboard.records import EventRecord
+
+    sim.shell.drain_events()
+    sim.shell.statustext("hello")
+    (e,) = sim.shell.drain_events()
+    assert isinstance(e, EventRecord) and (e.level, e.text) == ("INFO", "hello")
+    assert e.timestamp == sim.server.time_us - sim.server.dt_us  # the last step's sim time

@@ -10,6 +10,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from fw_offboard.mavlink.adapter import MavSeverity
+from fw_offboard.records import EventRecord
 
 # The shell's severities by their old names (``server.py`` imports SEV_WARNING).
 SEV_CRITICAL = MavSeverity.CRITICAL
@@ -49,13 +50,13 @@ class EventLog:
     ----------
     now_us : int
         Sim time the next events are stamped with (the shell sets it on every call).
-    events : list of tuple
-        ``(time_us, level, text)`` since the last :meth:`drain`.
+    events : list of EventRecord
+        The events since the last :meth:`drain`.
     """
 
     def __init__(self) -> None:
         self.now_us = 0
-        self.events: list[tuple[int, str, str]] = []
+        self.events: list[EventRecord] = []
 
     def text(self, text: str, severity: int = SEV_INFO) -> Outgoing:
         """A STATUSTEXT (at most 50 characters), also kept in :attr:`events`.
@@ -72,13 +73,13 @@ class EventLog:
         Outgoing
             The STATUSTEXT to send.
         """
-        self.events.append((self.now_us, _LEVELS.get(severity, "INFO"), text))
+        self.events.append(EventRecord(self.now_us, _LEVELS.get(severity, "INFO"), text))
         return Outgoing(
             "STATUSTEXT",
             {"severity": int(severity), "text": text[:50], "id": 0, "chunk_seq": 0},
         )
 
-    def drain(self) -> list[tuple[int, str, str]]:
+    def drain(self) -> list[EventRecord]:
         """The events since the last call, oldest first; forgets them."""
         out, self.events = self.events, []
         return out

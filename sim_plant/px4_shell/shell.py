@@ -13,6 +13,7 @@ from fw_offboard.airframe import stall_speed_mps
 from fw_offboard.config import Config
 from fw_offboard.mavlink.adapter import MavCmd, MavResult, Message
 from fw_offboard.px4 import unpack_custom_mode
+from fw_offboard.records import EventRecord
 from sim_plant.attitude_loop import AttitudeLoopGains, AttitudeTarget
 from sim_plant.dynamics import Forces, PlantInputs, PlantState
 from sim_plant.px4_shell.commands import (
@@ -216,7 +217,7 @@ class Px4Shell:
         )
 
     @property
-    def events(self) -> list[tuple[int, str, str]]:
+    def events(self) -> list[EventRecord]:
         """Events since the last :meth:`drain_events`."""
         return self._log.events
 
@@ -224,8 +225,13 @@ class Px4Shell:
         """A STATUSTEXT (at most 50 characters), also kept in :attr:`events`."""
         return self._log.text(text, severity)
 
-    def drain_events(self) -> list[tuple[int, str, str]]:
-        """Events (time_us, level, text) since the last call, for the log."""
+    def drain_events(self) -> list[EventRecord]:
+        """Events since the last call, oldest first, for the log.
+
+        Each is a :class:`~fw_offboard.records.EventRecord` stamped with the sim time of the
+        call that produced it (``handle``, ``step``, or the last of them before
+        ``statustext``/``on_contact``).
+        """
         return self._log.drain()
 
     # --- the plant -----------------------------------------------------------------------
