@@ -13,6 +13,7 @@ from __future__ import annotations
 import math
 
 from fw_offboard.mavlink.adapter import MavCmd, MavProtocolCapability, Message, message_id
+from sim_plant.px4_shell.fields import addressed_to, px4_round
 from sim_plant.px4_shell.outputs import Outgoing
 from sim_plant.telemetry import StreamRates
 
@@ -124,3 +125,30 @@ def message_interval(msg_id: int, rates: StreamRates) -> Outgoing:
         "MESSAGE_INTERVAL",
         {"message_id": msg_id & 0xFFFF if msg_id >= 0 else 0, "interval_us": interval},
     )
+
+
+def timesync_reply(msg: Message, now_us: int) -> list[Outgoing]:
+    """TIMESYNC answered in sim time (ns); nothing for an answer or garbage."""
+    tc1 = msg.get("tc1")
+    ts1 = msg.get("ts1")
+    if tc1 != 0 or not isinstance(ts1, int):
+        return []  # an answer to our own request, or garbage
+    return [Outgoing("TIMESYNC", {"tc1": now_us * 1000, "ts1": ts1})]
+
+
+def mission_count_reply(msg: Message, system_id: int, component_id: int) -> list[Outgoing]:
+    """MISSION_REQUEST_LIST: the shell has no mission, so MISSION_COUNT 0."""
+    if not addressed_to(msg, system_id, component_id):
+        return []
+    mtype = px4_round(msg.get("mission_type"), 0)
+    return [
+        Outgoing(
+            "MISSION_COUNT",
+            {
+                "target_system": msg.src_system,
+                "target_component": msg.src_component,
+                "count": 0,
+                "mission_type": mtype if 0 <= mtype <= 255 else 0,
+            },
+        )
+    ]

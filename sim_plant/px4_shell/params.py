@@ -14,8 +14,10 @@ from dataclasses import dataclass
 
 from fw_offboard.config import ATTITUDE_TIME_CONSTANT_S, RATE_TIME_CONSTANT_S
 from fw_offboard.mavlink.adapter import MavParamType, Message
+from sim_plant.attitude_loop import AttitudeLoopGains
 from sim_plant.px4_shell.fields import addressed_to, px4_round
 from sim_plant.px4_shell.outputs import Outgoing
+from sim_plant.telemetry import LandDetectorParams
 
 
 @dataclass(frozen=True, slots=True)
@@ -78,6 +80,28 @@ def _f2i_bits(value: float) -> int:
 def _i2f_bits(value: int) -> float:
     """PX4's bytewise INT32 encoding into PARAM_VALUE's float."""
     return float(struct.unpack("<f", struct.pack("<i", int(value)))[0])
+
+
+def loop_gains(p: Mapping[str, float]) -> AttitudeLoopGains:
+    """The pitch loops' gains from the parameters (FW_P_TC, SIM_PR_TC, FW_P_RMAX_*, SIM_TAU_MAX)."""
+    return AttitudeLoopGains(
+        attitude_time_constant_s=p["FW_P_TC"],
+        rate_time_constant_s=p["SIM_PR_TC"],
+        pitch_rate_max_pos_radps=math.radians(p["FW_P_RMAX_POS"]),
+        pitch_rate_max_neg_radps=math.radians(p["FW_P_RMAX_NEG"]),
+        tau_max_radps2=p["SIM_TAU_MAX"],
+    )
+
+
+def land_detector_params(p: Mapping[str, float]) -> LandDetectorParams:
+    """The land detector's thresholds from the parameters (LNDFW_*, SIM_LND_ALT_MAX)."""
+    return LandDetectorParams(
+        p["LNDFW_AIRSPD_MAX"],
+        p["LNDFW_VEL_XY_MAX"],
+        p["LNDFW_VEL_Z_MAX"],
+        p["LNDFW_TRIG_TIME"],
+        p["SIM_LND_ALT_MAX"],
+    )
 
 
 class ParamServer:

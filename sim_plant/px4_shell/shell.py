@@ -6,7 +6,6 @@ handles it, runs the failsafe and land detector every physics step, and builds t
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable
 
 from fw_offboard.airframe import stall_speed_mps
@@ -14,7 +13,7 @@ from fw_offboard.config import Config
 from fw_offboard.mavlink.adapter import MavCmd, MavResult, Message
 from fw_offboard.px4 import unpack_custom_mode
 from fw_offboard.records import EventRecord
-from sim_plant.attitude_loop import AttitudeLoopGains, AttitudeTarget
+from sim_plant.attitude_loop import AttitudeTarget
 from sim_plant.dynamics import Forces, PlantInputs, PlantState
 from sim_plant.px4_shell.commands import (
     MSG_AUTOPILOT_VERSION,
@@ -25,20 +24,21 @@ from sim_plant.px4_shell.commands import (
     command_params,
     command_target_ok,
     message_interval,
+    mission_count_reply,
+    timesync_reply,
 )
 from sim_plant.px4_shell.failsafe import offboard_signal_ok, trigger_offboard_loss
-from sim_plant.px4_shell.fields import addressed_to, px4_round
+from sim_plant.px4_shell.fields import px4_round
 from sim_plant.px4_shell.hold_land import Control, shell_control
 from sim_plant.px4_shell.mode_machine import AUTO_LAND, OFFBOARD, Mode, ModeMachine
 from sim_plant.px4_shell.outputs import SEV_INFO, EventLog, Outgoing, ShellCounters
-from sim_plant.px4_shell.params import ParamServer
+from sim_plant.px4_shell.params import ParamServer, land_detector_params, loop_gains
 from sim_plant.px4_shell.setpoint_filter import SetpointFilter
 from sim_plant.telemetry import (
     MAV_LANDED_STATE_IN_AIR,
     MAV_LANDED_STATE_ON_GROUND,
     Home,
     LandDetector,
-    LandDetectorParams,
     StreamRates,
     TelemetryInput,
     builders,
@@ -97,8 +97,8 @@ class Px4Shell:
         self.param_server = ParamServer(fixed, params, on_change=self._params_changed)
         #: Parameter values by name (the parameter server's own dict).
         self.params = self.param_server.values
-        self.gains = self._gains()
-        self.land_params = self._land_params()
+        self.gains = loop_gains(self.params)
+        self.land_params = land_detector_params(self.params)
         self.rates = StreamRates()
         self._builders = builders(self.home)
 
@@ -115,29 +115,9 @@ class Px4Shell:
 
     # --- parameters ----------------------------------------------------------------------
 
-    def _gains(self) -> AttitudeLoopGains:
-        p = self.params
-        return AttitudeLoopGains(
-            attitude_time_constant_s=p["FW_P_TC"],
-            rate_time_constant_s=p["SIM_PR_TC"],
-            pitch_rate_max_pos_radps=math.radians(p["FW_P_RMAX_POS"]),
-            pitch_rate_max_neg_radps=math.radians(p["FW_P_RMAX_NEG"]),
-            tau_max_radps2=p["SIM_TAU_MAX"],
-        )
-
-    def _land_params(self) -> LandDetectorParams:
-        p = self.params
-        return LandDetectorParams(
-            p["LNDFW_AIRSPD_MAX"],
-            p["LNDFW_VEL_XY_MAX"],
-            p["LNDFW_VEL_Z_MAX"],
-            p["LNDFW_TRIG_TIME"],
-            p["SIM_LND_ALT_MAX"],
-        )
-
     def _params_changed(self) -> None:
-        self.gains = self._gains()
-        self.land_params = self._land_params()
+        self.gains = loop_gains(self.params)
+        self.land_params = land_detector_params(self.params)
 
     def set_param(self, name: str, value: float) -> bool:
         """Set a parameter in-process (as PARAM_SET would); False if refused."""
@@ -364,29 +344,6 @@ class Px4Shell:
     def _on_param_set(self, msg: Message, now_us: int) -> list[Outgoing]:
         return self.param_server.on_set(msg, self.system_id, self.component_id)
 
-    def _on_timesync(self, msg: Message, now_us: int) -> list[Outgoing]:
-        tc1 = msg.get("tc1")
-        ts1 = msg.get("ts1")
-        if tc1 != 0 or not isinstance(ts1, int):
-            return []  # an answer to our own request, or garbage
-        return [Outgoing("TIMESYNC", {"tc1": now_us * 1000, "ts1": ts1})]
-
-    def _on_mission_request_list(self, msg: Message, now_us: int) -> list[Outgoing]:
-        if not addressed_to(msg, self.system_id, self.component_id):
-            return []
-        mtype = px4_round(msg.get("mission_type"), 0)
-        return [
-            Outgoing(
-                "MISSION_COUNT",
-                {
-                    "target_system": msg.src_system,
-                    "target_component": msg.src_component,
-                    "count": 0,
-                    "mission_type": mtype if 0 <= mtype <= 255 else 0,
-                },
-            )
-        ]
-
     # --- stepping ------------------------------------------------------------------------
 
     def step(
@@ -485,6 +442,8 @@ _HANDLERS: dict[str, Callable[[Px4Shell, Message, int], list[Outgoing]]] = {
     "PARAM_REQUEST_LIST": Px4Shell._on_param_request_list,
     "PARAM_REQUEST_READ": Px4Shell._on_param_request_read,
     "PARAM_SET": Px4Shell._on_param_set,
-    "TIMESYNC": Px4Shell._on_timesync,
-    "MISSION_REQUEST_LIST": Px4Shell._on_mission_request_list,
+    "TIMESYNC": lambda sh, msg, now_us: timesync_reply(msg, now_us),
+    "MISSION_REQUEST_LIST": lambda sh, msg, now_us: mission_count_reply(
+        msg, sh.system_id, sh.component_id
+    ),
 }
