@@ -234,8 +234,8 @@ class SimServer:
         if self.log_server is not None:
             self.log_server.close()
         if self.log is not None:
-            for _t, level, text in self.shell.drain_events():
-                self.log.event(EventRecord(self.time_us, level, text))
+            for e in self.shell.drain_events():
+                self.log.event(replace(e, timestamp=self.time_us))
             self.log.event(
                 EventRecord(
                     self.time_us,
@@ -394,8 +394,8 @@ class SimServer:
                 pitch_sp_rad=c.pitch_sp_rad if math.isfinite(c.pitch_sp_rad) else 0.0,
             )
             self.log.write_step(st, cmd, rec, None)
-            for ts, level, text in self.shell.drain_events():
-                self.log.event(EventRecord(ts, level, text))
+            for e in self.shell.drain_events():
+                self.log.event(e)
         else:
             self.shell.drain_events()
 
