@@ -25,7 +25,17 @@ from dataclasses import asdict, fields, replace
 from pathlib import Path
 from typing import Any
 
-from fw_offboard.config import Config, ConfigError, as_parameters, load_config
+from fw_offboard.cli.options import (
+    UsageError,
+    add_config_options,
+    add_dt_option,
+    add_out_option,
+    add_scenario_option,
+    add_speed_option,
+    config_from_args,
+    usage_error,
+)
+from fw_offboard.config import Config, ConfigError, as_parameters
 from fw_offboard.records import EventRecord
 from hil.bridge import HIL_PHYSICS_DT_S, ChannelMap, LockstepBridge, StepOutput
 from hil.sensors import SensorConfig
@@ -44,8 +54,8 @@ EXIT_SETUP = 2
 TLOG_NAME = "hil.tlog"
 
 
-class CliError(ValueError):
-    """A bad command-line value; the message is the one-line error."""
+PROG = "fw-hil"
+CliError = UsageError  # the old name: a bad command-line value, the one-line error
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -66,23 +76,12 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="DEVICE:BAUD",
         help="HITL: a Pixhawk's serial/USB port (baud 921600 if omitted); real time",
     )
-    p.add_argument(
-        "--speed",
-        type=float,
-        default=1.0,
-        metavar="N",
-        help="SITL sim seconds per wall second (match PX4_SIM_SPEED_FACTOR; 0 = unpaced)",
+    add_speed_option(
+        p, "SITL sim seconds per wall second (match PX4_SIM_SPEED_FACTOR; 0 = unpaced)"
     )
-    p.add_argument("--scenario", choices=("takeoff", "landing"), default="takeoff")
-    p.add_argument("--out", type=Path, metavar="DIR", help="write flight.ulg and hil.tlog here")
-    p.add_argument("--config", type=Path, metavar="FILE", help="TOML configuration file")
-    p.add_argument(
-        "--set",
-        action="append",
-        default=[],
-        metavar="KEY=VALUE",
-        help="override a config value, e.g. airframe.thrust_max_n=12 (repeatable)",
-    )
+    add_scenario_option(p)
+    add_out_option(p, "write flight.ulg and hil.tlog here")
+    add_config_options(p)
     p.add_argument(
         "--hil-set",
         action="append",
@@ -90,12 +89,8 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="KEY=VALUE",
         help="override a sensor or channel-map value, e.g. home_alt_m=0, elevator_sign=1",
     )
-    p.add_argument(
-        "--dt",
-        type=float,
-        default=HIL_PHYSICS_DT_S,
-        metavar="S",
-        help=f"physics (lockstep) step in seconds (default {HIL_PHYSICS_DT_S})",
+    add_dt_option(
+        p, HIL_PHYSICS_DT_S, f"physics (lockstep) step in seconds (default {HIL_PHYSICS_DT_S})"
     )
     p.add_argument("--max-time", type=float, metavar="S", help="stop after S sim seconds")
     p.add_argument(
@@ -114,25 +109,25 @@ def _hil_overrides(items: list[str]) -> tuple[SensorConfig, ChannelMap]:
         key, sep, raw = item.partition("=")
         key = key.strip()
         if not sep or not key:
-            raise CliError(f"--hil-set {item}: expected KEY=VALUE")
+            raise UsageError(f"--hil-set {item}: expected KEY=VALUE")
         if key not in targets:
-            raise CliError(f"--hil-set {key}: unknown key")
+            raise UsageError(f"--hil-set {key}: unknown key")
         owner = SensorConfig if targets[key] == "sensor" else ChannelMap
         kind = typing.get_type_hints(owner)[key]
         try:
             value: Any = int(raw) if kind is int else float(raw)
         except ValueError:
-            raise CliError(f"--hil-set {key}: must be {kind.__name__}, got {raw!r}") from None
+            raise UsageError(f"--hil-set {key}: must be {kind.__name__}, got {raw!r}") from None
         if kind is float and value != value or value in (float("inf"), float("-inf")):
-            raise CliError(f"--hil-set {key}: must be finite, got {raw!r}")
+            raise UsageError(f"--hil-set {key}: must be finite, got {raw!r}")
         changes[targets[key]][key] = value
     sensor_cfg = replace(sensor_cfg, **changes["sensor"])
     try:
         channels = replace(channels, **changes["channels"])
     except ValueError as exc:
-        raise CliError(f"--hil-set: {exc}") from None
+        raise UsageError(f"--hil-set: {exc}") from None
     if sensor_cfg.gps_rate_hz < 0 or not -90 <= sensor_cfg.home_lat_deg <= 90:
-        raise CliError("--hil-set: gps_rate_hz must be >= 0 and home_lat_deg in -90..90")
+        raise UsageError("--hil-set: gps_rate_hz must be >= 0 and home_lat_deg in -90..90")
     return sensor_cfg, channels
 
 
@@ -203,18 +198,17 @@ def main(argv: list[str] | None = None) -> int:
     logging.getLogger("fw_hil").setLevel(logging.INFO)
     try:
         if args.speed < 0 or args.speed != args.speed:
-            raise CliError(f"--speed: must be >= 0, got {args.speed}")
+            raise UsageError(f"--speed: must be >= 0, got {args.speed}")
         if not 0 < args.dt <= 0.1:
-            raise CliError(f"--dt: must be in (0, 0.1] s, got {args.dt}")
+            raise UsageError(f"--dt: must be in (0, 0.1] s, got {args.dt}")
         if args.max_time is not None and not args.max_time > 0:
-            raise CliError(f"--max-time: must be > 0, got {args.max_time}")
-        cfg = load_config(args.config, [*args.set, f"scenario.name={args.scenario}"])
+            raise UsageError(f"--max-time: must be > 0, got {args.max_time}")
+        cfg = config_from_args(args, after=[f"scenario.name={args.scenario}"])
         sensor_cfg, channels = _hil_overrides(args.hil_set)
         serial_ep = parse_serial(args.serial) if args.serial else None
         tcp_ep = None if serial_ep else parse_tcpin(args.px4)
-    except (ConfigError, CliError, EndpointError) as exc:
-        print(f"fw-hil: error: {exc}", file=sys.stderr)
-        return EXIT_SETUP
+    except (ConfigError, UsageError, EndpointError) as exc:
+        return usage_error(PROG, exc)
 
     bridge = LockstepBridge(
         cfg, sensor_cfg, channels, lockstep=serial_ep is None, physics_dt_s=args.dt
@@ -224,18 +218,20 @@ def main(argv: list[str] | None = None) -> int:
         try:
             server = TcpServer(tcp_ep)
         except EndpointError as exc:
-            print(f"fw-hil: error: {exc}", file=sys.stderr)
-            return EXIT_SETUP
-    link_name = f"tcpin:{tcp_ep.host}:{server.port}" if server else f"serial:{args.serial}"
+            return usage_error(PROG, exc)
+    link_name = (
+        f"tcpin:{tcp_ep.host}:{server.port}"
+        if server is not None and tcp_ep is not None
+        else f"serial:{args.serial}"
+    )
     log = None
     if args.out is not None:
         try:
             log = RunLog(args.out, cfg, {"fw_hil_link": link_name, "fw_scenario": args.scenario})
         except OSError as exc:
-            print(f"fw-hil: error: {exc}", file=sys.stderr)
             if server is not None:
                 server.close()
-            return EXIT_SETUP
+            return usage_error(PROG, exc)
     session = SimulatorSession(
         bridge,
         speed=args.speed if serial_ep is None else 1.0,

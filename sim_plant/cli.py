@@ -19,26 +19,37 @@ import sys
 import time
 from pathlib import Path
 
-from fw_offboard.config import ConfigError, load_config
-from fw_offboard.mavlink.adapter import SigningKeyError, load_signing_key
+from fw_offboard.cli.options import (
+    UsageError,
+    add_config_options,
+    add_dt_option,
+    add_out_option,
+    add_scenario_option,
+    add_signing_key_option,
+    add_speed_option,
+    config_from_args,
+    signing_key_from,
+    usage_error,
+)
+from fw_offboard.config import ConfigError
+from fw_offboard.mavlink.adapter import SigningKeyError
 from sim_plant.px4_shell import PARAMS
 from sim_plant.server import ServerOptions, SimServer, serve
 
-
-class _ArgError(ValueError):
-    pass
+PROG = "fw-sim"
+_ArgError = UsageError  # the old private name
 
 
 def parse_hostport(text: str) -> tuple[str, int]:
     """``HOST:PORT`` -> (host, port), with a one-line error for anything else."""
     host, sep, port_s = text.rpartition(":")
     if not sep or not host or not port_s.isdigit() or not 0 < int(port_s) < 65536:
-        raise _ArgError(f"{text!r}: expected HOST:PORT (e.g. 127.0.0.1:14580)")
+        raise UsageError(f"{text!r}: expected HOST:PORT (e.g. 127.0.0.1:14580)")
     host = host.strip("[]")
     try:
         socket.getaddrinfo(host, None, socket.AF_INET, socket.SOCK_DGRAM)
     except (socket.gaierror, UnicodeError):
-        raise _ArgError(f"{text!r}: unknown host {host!r}") from None
+        raise UsageError(f"{text!r}: unknown host {host!r}") from None
     return host, int(port_s)
 
 
@@ -52,13 +63,13 @@ def _is_loopback(host: str) -> bool:
 def _param(text: str) -> tuple[str, float]:
     name, sep, value = text.partition("=")
     if not sep or name not in PARAMS:
-        raise _ArgError(
+        raise UsageError(
             f"--param {text!r}: expected NAME=VALUE with a known NAME (e.g. COM_OBL_RC_ACT=4)"
         )
     try:
         v = float(value)
     except ValueError:
-        raise _ArgError(f"--param {text!r}: value must be a number") from None
+        raise UsageError(f"--param {text!r}: value must be a number") from None
     return name, v
 
 
@@ -76,10 +87,10 @@ def build_parser() -> argparse.ArgumentParser:
         "--target", default="127.0.0.1:14540", help="HOST:PORT to send to (default %(default)s)"
     )
     p.add_argument("--gcs", default=None, help="second output HOST:PORT, e.g. 127.0.0.1:14550")
-    p.add_argument("--scenario", choices=("takeoff", "landing"), default="takeoff")
-    p.add_argument("--speed", type=float, default=1.0, help="sim time per wall time (default 1)")
-    p.add_argument("--signing-key", type=Path, default=None, help="file with 64 hex characters")
-    p.add_argument("--out", type=Path, default=None, help="folder for the plant-side logs")
+    add_scenario_option(p)
+    add_speed_option(p, "sim time per wall time (default 1)")
+    add_signing_key_option(p)
+    add_out_option(p, "folder for the plant-side logs")
     p.add_argument(
         "--log-dir",
         type=Path,
@@ -94,18 +105,13 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="exit once the aircraft has stopped after a touchdown and is disarmed",
     )
-    p.add_argument(
-        "--dt",
-        type=float,
-        default=0.005,
-        metavar="S",
-        help="physics step in seconds (default 0.005: telemetry streams up to 200 Hz); "
+    add_dt_option(
+        p,
+        0.005,
+        "physics step in seconds (default 0.005: telemetry streams up to 200 Hz); "
         "the same as --set sim.physics_dt_s=S",
     )
-    p.add_argument("--config", type=Path, default=None, help="TOML config (airframe, sim steps)")
-    p.add_argument(
-        "--set", action="append", default=[], metavar="KEY=VALUE", help="config override"
-    )
+    add_config_options(p)
     p.add_argument(
         "--param", action="append", default=[], metavar="NAME=VALUE", help="initial PX4 parameter"
     )
@@ -120,13 +126,12 @@ def main(argv: list[str] | None = None) -> int:
         target = parse_hostport(args.target)
         gcs = parse_hostport(args.gcs) if args.gcs else None
         if not (args.speed > 0 and args.speed < 1e4):
-            raise _ArgError(f"--speed {args.speed}: must be > 0")
+            raise UsageError(f"--speed {args.speed}: must be > 0")
         params = dict(_param(t) for t in args.param)
-        key = load_signing_key(args.signing_key) if args.signing_key else None
-        cfg = load_config(args.config, [f"sim.physics_dt_s={args.dt}", *args.set])
-    except (_ArgError, SigningKeyError, ConfigError) as exc:
-        print(f"fw-sim: error: {exc}", file=sys.stderr)
-        return 2
+        key = signing_key_from(args)
+        cfg = config_from_args(args, before=[f"sim.physics_dt_s={args.dt}"])
+    except (UsageError, SigningKeyError, ConfigError) as exc:
+        return usage_error(PROG, exc)
     for name, addr in (("--listen", listen), ("--target", target), ("--gcs", gcs)):
         if addr is not None and not _is_loopback(addr[0]):
             print(
@@ -151,9 +156,8 @@ def main(argv: list[str] | None = None) -> int:
     try:
         sock.bind(listen)
     except OSError as exc:
-        print(f"fw-sim: error: cannot bind {args.listen}: {exc.strerror or exc}", file=sys.stderr)
         sock.close()
-        return 2
+        return usage_error(PROG, f"cannot bind {args.listen}: {exc.strerror or exc}")
 
     def _send(frame: bytes, addr: tuple[str, int]) -> None:
         sock.sendto(frame, addr)
@@ -161,9 +165,8 @@ def main(argv: list[str] | None = None) -> int:
     try:
         server = SimServer(cfg, options, send=_send)
     except Exception as exc:  # e.g. the log folder cannot be created
-        print(f"fw-sim: error: {exc}", file=sys.stderr)
         sock.close()
-        return 2
+        return usage_error(PROG, exc)
 
     stopping = []
 

@@ -12,7 +12,7 @@ from pathlib import Path
 import pytest
 
 from fw_offboard.cli import main
-from fw_offboard.log_tools import tlog_frames
+from fw_offboard.logs.export import tlog_frames
 from fw_offboard.logs.flight_log import CSV_COLUMNS
 from fw_offboard.logs.tlog import TlogWriter
 from fw_offboard.mavlink.adapter import MavCodec

@@ -9,160 +9,66 @@ Reliability, as in MAVSDK's LogFiles plugin and QGroundControl:
 - The received byte ranges are tracked (`ByteRanges`). When a requested stream ends (its
   last byte arrived, a short message marked the end of the file, or nothing came for
   ``data_timeout_s``) the first hole is requested again, until none is left.
-- The data goes to ``<name>.part`` and the ranges to a sidecar ``<name>.part.json`` (saved
-  about once a second and on exit, after the data it describes is flushed), so a rerun after
-  an interruption continues where it stopped instead of starting over.
-- At the end the ranges must cover ``[0, size)`` and the file must have exactly the size the
-  LOG_ENTRY announced; only then is ``.part`` renamed. A download that cannot be completed
-  stays ``.part`` (with its sidecar) and is reported as incomplete.
+- The data goes to ``<name>.part`` and the ranges to a sidecar ``<name>.part.json``, so a
+  rerun after an interruption continues where it stopped; only a complete file of the
+  announced size gets its final name (`fw_offboard.logs.resumable`).
 
-Core and edge: `ByteRanges` and the sidecar format are pure; `LogClient` runs the protocol
-over any `LogLink` (send a message, poll for received ones); `MavlinkLogLink` is the socket
-edge over the project's MAVLink adapter.
+This module is the protocol's client state machine, `LogClient`, over any `LogLink` (send
+a message, poll for received ones; `MavlinkLogLink` in `fw_offboard.logs.log_link` is the
+socket edge). The names of those modules are re-exported here.
 """
 
 from __future__ import annotations
 
 import contextlib
-import datetime as _dt
-import json
-import os
-import select
-import sys
 import time
-from collections.abc import Callable, Iterable
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Protocol, TextIO
 
-from fw_offboard.logs.atomic import atomic_write_text, part_path
-from fw_offboard.mavlink.adapter import (
-    MAV_AUTOPILOT_INVALID,
-    MAV_TYPE_GCS,
-    MavCodec,
-    Message,
-    Transport,
+from fw_offboard.logs.log_entry import LogEntry
+from fw_offboard.logs.log_link import LogLink, MavlinkLogLink, normalize_url
+from fw_offboard.logs.resumable import (
+    SIDECAR_FORMAT,
+    SIDECAR_SUFFIX,
+    ByteRanges,
+    ResumableFile,
+    parse_sidecar,
+    sidecar_path,
+    sidecar_text,
 )
-from fw_offboard.progress import ProgressBar, megabytes
+from fw_offboard.mavlink.adapter import MAV_AUTOPILOT_INVALID, MAV_TYPE_GCS, Message
+
+__all__ = [
+    "AUTOPILOT_COMPONENT",
+    "LOG_DATA_LEN",
+    "SIDECAR_FORMAT",
+    "SIDECAR_SUFFIX",
+    "ByteRanges",
+    "DownloadResult",
+    "LogClient",
+    "LogDownloadError",
+    "LogEntry",
+    "LogLink",
+    "MavlinkLogLink",
+    "ResumableFile",
+    "Progress",
+    "normalize_url",
+    "parse_sidecar",
+    "sidecar_path",
+    "sidecar_text",
+]
 
 #: Payload bytes per LOG_DATA message.
 LOG_DATA_LEN = 90
 #: The component PX4's autopilot answers as (MAV_COMP_ID_AUTOPILOT1).
 AUTOPILOT_COMPONENT = 1
-SIDECAR_SUFFIX = ".json"
-SIDECAR_FORMAT = "fw-offboard-log-download/1"
+
+Progress = Callable[[int, int, str], None]
 
 
 class LogDownloadError(Exception):
     """No vehicle, no answer to a list request, or an unknown log id (one-line message)."""
-
-
-# -- pure core -------------------------------------------------------------------------------
-
-
-class ByteRanges:
-    """A set of half-open byte ranges ``[start, end)``, kept merged and sorted.
-
-    Parameters
-    ----------
-    ranges : iterable of (int, int), optional
-        Initial ranges (any order, may overlap).
-    """
-
-    __slots__ = ("_ranges",)
-
-    def __init__(self, ranges: Iterable[tuple[int, int]] = ()) -> None:
-        self._ranges: list[tuple[int, int]] = []
-        for start, end in ranges:
-            self.add(int(start), int(end))
-
-    def add(self, start: int, end: int) -> None:
-        """Mark ``[start, end)`` as received (empty ranges are ignored)."""
-        if end <= start:
-            return
-        r = self._ranges
-        # fast path: the common in-order append
-        if not r or start > r[-1][1]:
-            r.append((start, end))
-            return
-        if start >= r[-1][0]:
-            r[-1] = (r[-1][0], max(r[-1][1], end))
-            return
-        out: list[tuple[int, int]] = []
-        placed = False
-        for a, b in r:
-            if b < start:
-                out.append((a, b))
-            elif a > end:
-                if not placed:
-                    out.append((start, end))
-                    placed = True
-                out.append((a, b))
-            else:
-                start, end = min(a, start), max(b, end)
-        if not placed:
-            out.append((start, end))
-        self._ranges = out
-
-    @property
-    def ranges(self) -> tuple[tuple[int, int], ...]:
-        """The merged ranges, ascending."""
-        return tuple(self._ranges)
-
-    def total(self) -> int:
-        """Number of bytes covered."""
-        return sum(b - a for a, b in self._ranges)
-
-    def holes(self, size: int) -> list[tuple[int, int]]:
-        """The ranges of ``[0, size)`` not covered, ascending."""
-        out, pos = [], 0
-        for a, b in self._ranges:
-            if a >= size:
-                break
-            if a > pos:
-                out.append((pos, a))
-            pos = max(pos, b)
-        if pos < size:
-            out.append((pos, size))
-        return out
-
-    def covers(self, size: int) -> bool:
-        """Whether ``[0, size)`` is fully covered."""
-        return not self.holes(size)
-
-
-@dataclass(frozen=True, slots=True)
-class LogEntry:
-    """One log on the vehicle, as LOG_ENTRY describes it.
-
-    Attributes
-    ----------
-    log_id : int
-        Vehicle log id (PX4: 0-based).
-    size_bytes : int
-        Size in bytes.
-    time_utc_s : int
-        Log time, Unix seconds (0 if the vehicle has no clock).
-    num_logs : int
-        Number of logs on the vehicle when listed.
-    """
-
-    log_id: int
-    size_bytes: int
-    time_utc_s: int
-    num_logs: int = 0
-
-    @property
-    def date_utc(self) -> str:
-        """ISO 8601 date of the log (``1970-01-01T00:00:00Z`` if unknown)."""
-        stamp = _dt.datetime.fromtimestamp(self.time_utc_s, tz=_dt.UTC)
-        return stamp.strftime("%Y-%m-%dT%H:%M:%SZ")
-
-    @property
-    def file_name(self) -> str:
-        """The name a download is saved under: ``log_<id>_<date>.ulg`` (as QGroundControl)."""
-        stamp = _dt.datetime.fromtimestamp(self.time_utc_s, tz=_dt.UTC)
-        return f"log_{self.log_id}_{stamp.strftime('%Y-%m-%d-%H-%M-%S')}.ulg"
 
 
 @dataclass(frozen=True, slots=True)
@@ -197,120 +103,6 @@ class DownloadResult:
     re_requests: int
     elapsed_s: float
     reason: str = ""
-
-
-def sidecar_path(final_path: Path) -> Path:
-    """The sidecar of a download: ``<name>.part.json`` next to ``<name>.part``."""
-    p = part_path(final_path)
-    return p.with_name(p.name + SIDECAR_SUFFIX)
-
-
-def sidecar_text(entry: LogEntry, ranges: ByteRanges) -> str:
-    """The sidecar content (JSON) for `entry` with `ranges` received."""
-    return json.dumps(
-        {
-            "format": SIDECAR_FORMAT,
-            "log_id": entry.log_id,
-            "size_bytes": entry.size_bytes,
-            "time_utc_s": entry.time_utc_s,
-            "ranges": [list(r) for r in ranges.ranges],
-        }
-    )
-
-
-def parse_sidecar(text: str, entry: LogEntry) -> ByteRanges | None:
-    """The ranges of a sidecar if it describes the same log as `entry`, else None.
-
-    The same log means same size and time (ids can shift after an erase); an unreadable
-    or foreign sidecar gives None (the download starts over).
-    """
-    try:
-        data = json.loads(text)
-        if data.get("format") != SIDECAR_FORMAT:
-            return None
-        if data["size_bytes"] != entry.size_bytes or data["time_utc_s"] != entry.time_utc_s:
-            return None
-        ranges = ByteRanges((int(a), int(b)) for a, b in data["ranges"])
-    except (ValueError, KeyError, TypeError, AttributeError):
-        return None
-    if ranges.ranges and ranges.ranges[-1][1] > entry.size_bytes:
-        return None
-    return ranges
-
-
-# -- edges -----------------------------------------------------------------------------------
-
-
-class LogLink(Protocol):
-    """What `LogClient` needs from a connection."""
-
-    def send(self, name: str, fields: dict[str, Any]) -> None:
-        """Encode and send one message."""
-
-    def poll(self, timeout_s: float) -> list[Message]:
-        """Messages received within `timeout_s` (returns as soon as some arrive)."""
-
-
-def normalize_url(url: str) -> str:
-    """Accept MAVSDK-style ``udpin://host:port`` as well as ``udpin:host:port``."""
-    for scheme in ("udpin", "udpout", "udp", "tcpin", "tcp", "serial"):
-        prefix = f"{scheme}://"
-        if url.startswith(prefix):
-            return f"{scheme}:{url[len(prefix) :]}"
-    return url
-
-
-class MavlinkLogLink:
-    """A `LogLink` over a connection string (``udpin:``, ``udpout:``, ``tcp:``, ``serial:``).
-
-    Parameters
-    ----------
-    url : str
-        Connection string; ``udpin://HOST:PORT`` (MAVSDK style) is accepted too.
-    system_id, component_id : int
-        The ids this side sends as (a GCS: 255, 190 by default).
-    """
-
-    def __init__(self, url: str, system_id: int = 255, component_id: int = 190) -> None:
-        self.url = url
-        self.transport = Transport(normalize_url(url))
-        self.codec = MavCodec(system_id, component_id)
-
-    def send(self, name: str, fields: dict[str, Any]) -> None:
-        self.transport.write(self.codec.encode(name, **fields))
-
-    def poll(self, timeout_s: float) -> list[Message]:
-        deadline = time.monotonic() + timeout_s
-        fd = self.transport.fileno()
-        while True:
-            msgs = self.transport.read_messages(self.codec)
-            if msgs:
-                # drain what else is queued, so bursts are taken in one go
-                for _ in range(256):
-                    more = self.transport.read_messages(self.codec)
-                    if not more:
-                        break
-                    msgs += more
-                return msgs
-            left = deadline - time.monotonic()
-            if left <= 0:
-                return []
-            if fd is not None:
-                select.select([fd], [], [], min(left, 0.05))
-            else:
-                time.sleep(min(left, 0.002))
-
-    def close(self) -> None:
-        """Close the connection."""
-        self.transport.close()
-
-
-def ByteProgress(stream: TextIO = sys.stderr, *, force: bool = False) -> ProgressBar:  # noqa: N802
-    """``[####    ]  1.2 / 3.4 MB  log 3`` on stderr, only on a terminal (unless `force`)."""
-    return ProgressBar(stream, amount=megabytes, delay_s=0.0, force=force)
-
-
-Progress = Callable[[int, int, str], None]
 
 
 class LogClient:
@@ -486,37 +278,14 @@ class LogClient:
         out_dir = Path(out_dir)
         out_dir.mkdir(parents=True, exist_ok=True)
         final = out_dir / (file_name or entry.file_name)
-        part, side = part_path(final), sidecar_path(final)
         t0 = self.clock()
-        ranges: ByteRanges | None = None
-        if part.exists() and side.exists():
-            with contextlib.suppress(OSError):
-                ranges = parse_sidecar(side.read_text(encoding="utf-8"), entry)
-        if ranges is None or part.stat().st_size < (ranges.ranges[-1][1] if ranges.ranges else 0):
-            ranges = ByteRanges()
-            mode = "w+b"
-        else:
-            mode = "r+b"
-        resumed = ranges.total()
         label = f"log {entry.log_id}"
         re_requests = 0
         reason = ""
-        with open(part, mode) as fh:
-            saved_at = self.clock()
-
-            def save() -> None:
-                fh.flush()
-                os.fsync(fh.fileno())
-                atomic_write_text(side, sidecar_text(entry, ranges))
-
-            def save_now_and_then() -> None:
-                nonlocal saved_at
-                if self.clock() - saved_at > 1.0:
-                    save()
-                    saved_at = self.clock()
-
+        with ResumableFile(final, entry, self.clock) as part:
+            ranges = part.ranges
             try:
-                save()
+                part.save()
                 retries = 0
                 asked_up_to = 0
                 while True:
@@ -536,8 +305,8 @@ class LogClient:
                         re_requests += 1
                     asked_up_to = max(asked_up_to, end)
                     before = ranges.total()
-                    self._receive_stream(entry, fh, ranges, end, progress, label, save_now_and_then)
-                    save_now_and_then()
+                    self._receive_stream(entry, part, end, progress, label)
+                    part.save_now_and_then()
                     if ranges.total() > before:
                         retries = 0
                     else:
@@ -548,49 +317,36 @@ class LogClient:
                                 f"({ranges.total()} of {entry.size_bytes} bytes)"
                             )
                             break
-                save()
+                part.save()
             except KeyboardInterrupt:
                 with contextlib.suppress(OSError):
-                    save()
+                    part.save()
                 raise
         if progress is not None:
             progress(ranges.total(), entry.size_bytes, label)
-        complete = ranges.covers(entry.size_bytes) and part.stat().st_size == entry.size_bytes
-        if complete:
-            os.replace(part, final)
-            side.unlink(missing_ok=True)
-            path = final
-        else:
-            path = part
-            if not reason:
-                reason = (
-                    f"size check failed: file {part.stat().st_size} bytes, "
-                    f"log {entry.size_bytes} bytes"
-                )
+        path, complete, size_reason = part.finish()
         return DownloadResult(
             entry,
             path,
             complete,
             ranges.total(),
-            resumed,
+            part.resumed_bytes,
             re_requests,
             self.clock() - t0,
-            "" if complete else reason,
+            "" if complete else (reason or size_reason),
         )
 
     def _receive_stream(
         self,
         entry: LogEntry,
-        fh: Any,
-        ranges: ByteRanges,
+        part: ResumableFile,
         req_end: int,
         progress: Progress | None,
         label: str,
-        tick: Callable[[], None] | None = None,
     ) -> None:
-        """Take LOG_DATA until the requested range ends or the link goes quiet.
+        """Take LOG_DATA into `part` until the requested range ends or the link goes quiet.
 
-        `tick` is called after each batch of messages (the caller saves its sidecar there).
+        After each batch of messages the sidecar is saved if it is a second old.
         """
         last_rx = self.clock()
         size = entry.size_bytes
@@ -604,15 +360,12 @@ class LogClient:
                     continue
                 last_rx = self.clock()
                 if count:
-                    fh.seek(ofs)
-                    fh.write(bytes(m["data"][:count]))
-                    ranges.add(ofs, ofs + count)
+                    part.write(ofs, bytes(m["data"][:count]))
                 if ofs + count >= req_end or count < LOG_DATA_LEN:
                     done = True
             if progress is not None:
-                progress(ranges.total(), size, label)
-            if tick is not None:
-                tick()
+                progress(part.ranges.total(), size, label)
+            part.save_now_and_then()
             if done:
                 return
 

@@ -278,10 +278,10 @@ class FlightLogWriter:
                     self._nonmonotonic(topic_id, ts)
             if command is not None:
                 tc = command.timestamp_us
-                for topic_id, row in self._command_topics:
+                for topic_id, command_row in self._command_topics:
                     if tc >= due[topic_id]:
                         due[topic_id] = tc + every[topic_id]
-                        put(topic_id, tc, row(command))
+                        put(topic_id, tc, command_row(command))
                     elif tc < last[topic_id]:
                         self._nonmonotonic(topic_id, tc)
             if plant is not None:

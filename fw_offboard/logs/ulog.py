@@ -14,10 +14,11 @@ from __future__ import annotations
 
 import re
 import struct
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from importlib import metadata
 from pathlib import Path
+from typing import cast
 
 from fw_offboard.logs.atomic import PartFile, StreamedFile
 
@@ -220,7 +221,7 @@ class _Packer:
         )
         scope = {"_pack": packer.pack, "_enc": _encode_char, "_MismatchError": _MismatchError}
         exec(src, scope)  # source built from validated names and ints only
-        self.pack_values = scope["pack_values"]
+        self.pack_values = cast(Callable[[int, Sequence[object]], bytes], scope["pack_values"])
 
     def pack(self, timestamp_us: int, values: Sequence[object]) -> bytes:
         try:

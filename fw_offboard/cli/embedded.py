@@ -1,0 +1,125 @@
+"""``fw-offboard demo`` and ``fw-offboard sim SCENARIO``: fly in-process (the embedded plant).
+
+Both write ``flight.ulg``, ``flight.csv``, ``summary.json`` and the figures to ``--out``.
+Exit status: 0 completed, 1 not completed, 2 bad input (nothing written), 3 flown but
+logging degraded, 130 interrupted (logs closed properly).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+from typing import Any
+
+from fw_offboard.cli.runs import (
+    SCENARIOS,
+    Scenario,
+    add_run_options,
+    check_out_dir,
+    default_out_dir,
+    resolve_config,
+    summary_table,
+)
+from fw_offboard.config import Config, as_parameters
+
+EXIT_DEGRADED = 3  # flown, but logging degraded (unwritable folder, full disk)
+EXIT_INTERRUPTED = 130  # SIGINT or SIGTERM: logs closed properly
+
+
+def add_parsers(sub: Any) -> None:
+    """Add ``demo`` and ``sim`` to the ``fw-offboard`` sub-parsers.
+
+    Parameters
+    ----------
+    sub
+        What ``ArgumentParser.add_subparsers`` returned.
+    """
+    demo = sub.add_parser("demo", help="fly the whole mission in-process and write everything")
+    add_run_options(demo)
+    demo.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
+    sim = sub.add_parser("sim", help="fly one scenario in-process (embedded plant)")
+    sim.add_argument("scenario", choices=SCENARIOS)
+    add_run_options(sim)
+    sim.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
+
+
+def fly_embedded(cfg: Config, out: Path, plots: bool) -> tuple[dict[str, Any], str | None]:
+    """One embedded run with logs, summary and plots in ``out``.
+
+    Parameters
+    ----------
+    cfg
+        The configuration, with the scenario to fly.
+    out
+        The output folder (created).
+    plots
+        Whether to draw the figures.
+
+    Returns
+    -------
+    tuple
+        The summary and, if logging degraded (unwritable folder, full disk), why: the
+        flight itself goes on without its logs.
+    """
+    from fw_offboard.cli.progress import ProgressBar
+    from fw_offboard.links.embedded import EmbeddedLink
+    from fw_offboard.logs.atomic import LogWriteError
+    from fw_offboard.logs.flight_log import FlightLogWriter
+    from fw_offboard.runner import run
+
+    degraded: str | None = None
+    log: FlightLogWriter | None
+    try:
+        # flushes reach the OS (enough for a killed process); fsync when files are closed
+        log = FlightLogWriter(out, side="embedded", parameters=as_parameters(cfg), fsync=False)
+    except LogWriteError as exc:
+        log, degraded = None, str(exc)
+        print(f"fw-offboard: warning: logging degraded: {exc}; flying on", file=sys.stderr)
+    bar = ProgressBar()
+    try:
+        result = run(cfg, EmbeddedLink(cfg), log, progress=bar)
+    except BaseException:
+        if log is not None:
+            log.abort("run failed")
+        raise
+    finally:
+        bar.close()
+    if log is not None:
+        if log.degraded:
+            degraded = log.degraded_reason
+        log.finish(result.summary)
+    if plots and degraded is None:
+        from fw_offboard.plots import plot_run
+
+        plot_run(out)
+    return result.summary, degraded
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run ``demo`` or ``sim`` as parsed; returns the exit status.
+
+    Parameters
+    ----------
+    args
+        The parsed ``demo`` or ``sim`` arguments.
+
+    Raises
+    ------
+    ConfigError, UsageError, OSError
+        Bad input (the caller prints the one line and exits 2).
+    """
+    scenario: Scenario = "mission" if args.command == "demo" else args.scenario
+    cfg = resolve_config(args, scenario)
+    out = args.out or default_out_dir(scenario)
+    check_out_dir(out)
+    summary, degraded = fly_embedded(cfg, out, plots=not args.no_plots)
+    print(summary_table(summary))
+    print(f"  {'output':<22} {out}")
+    if summary.get("end_reason") == "interrupted":
+        print("fw-offboard: interrupted; logs closed", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    if degraded is not None:
+        print(f"fw-offboard: warning: logging degraded: {degraded}", file=sys.stderr)
+        return EXIT_DEGRADED
+    return 0 if summary.get("completed") else 1

@@ -1,0 +1,290 @@
+"""``fw-offboard fly takeoff|landing|mission --connect URL``: the runner over MAVLink.
+
+The command connects (:meth:`~fw_offboard.links.mavlink.MavlinkLink.connect`), arms and
+switches to OFFBOARD (:meth:`~fw_offboard.links.mavlink.MavlinkLink.start`), flies the
+scenario with the one runner loop (:func:`fw_offboard.runner.run`), and ends cleanly
+(:meth:`~fw_offboard.links.mavlink.MavlinkLink.finish`). With ``--out DIR`` it writes the
+offboard-side ``flight.ulg``, ``flight.csv`` and ``summary.json`` (``FlightLogWriter``,
+side ``offboard``) and ``flight.tlog`` with every frame sent and received.
+
+Exit status: 0 done and ended cleanly; 1 time limit reached; 2 setup failed (no heartbeat,
+not a fixed wing, arming or OFFBOARD refused, bad key, cannot open the link); 3 link lost
+in flight (telemetry stale, autopilot left OFFBOARD: the one-line reason on stderr, the
+logs finished with ``end_reason``); 4 scenario done but the clean end was refused.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import gc
+import sys
+from dataclasses import replace
+from pathlib import Path
+from typing import Any
+
+from fw_offboard.cli.options import add_connect_option, add_signing_key_option, signing_key_from
+from fw_offboard.cli.runs import SCENARIOS, add_run_options, default_out_dir, summary_table
+from fw_offboard.config import Config, as_parameters
+from fw_offboard.links import LinkLost
+from fw_offboard.links.mavlink import (
+    DEFAULT_URL,
+    LatencyRecorder,
+    LinkOptions,
+    MavlinkError,
+    MavlinkLink,
+    px4_mode_name,
+)
+from fw_offboard.mavlink.adapter import SigningKeyError
+
+EXIT_OK = 0
+EXIT_INCOMPLETE = 1
+EXIT_SETUP = 2
+EXIT_LINK_LOST = 3
+EXIT_END_REFUSED = 4
+TLOG_NAME = "flight.tlog"
+
+
+def add_parser(sub: Any) -> None:
+    """Add ``fly`` to the ``fw-offboard`` sub-parsers.
+
+    Parameters
+    ----------
+    sub
+        What ``ArgumentParser.add_subparsers`` returned.
+    """
+    fly = sub.add_parser("fly", help="fly PX4 or fw-sim over MAVLink from this process")
+    fly.add_argument("scenario", choices=SCENARIOS)
+    add_run_options(fly)
+    add_arguments(fly)
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Add the options of ``fly`` itself (the scenario and `add_run_options` are apart).
+
+    Parameters
+    ----------
+    parser
+        The ``fly`` sub-command parser.
+    """
+    add_connect_option(parser, default=DEFAULT_URL)
+    parser.add_argument(
+        "--setpoint",
+        choices=("rates", "attitude"),
+        default=None,
+        help="SET_ATTITUDE_TARGET form: body pitch rate + thrust (default, setpoint.mode) or "
+        "attitude + thrust",
+    )
+    parser.add_argument(
+        "--rate",
+        type=float,
+        default=None,
+        metavar="HZ",
+        help="setpoint and telemetry rate on the autopilot clock (default setpoint.rate_hz, 50)",
+    )
+    parser.add_argument(
+        "--heartbeat-timeout",
+        type=float,
+        default=10.0,
+        metavar="S",
+        help="seconds to wait for the autopilot HEARTBEAT (default 10)",
+    )
+    add_signing_key_option(parser)
+
+
+def _err(text: str) -> None:
+    print(f"fw-offboard fly: {text}", file=sys.stderr, flush=True)
+
+
+def _effective_config(args: argparse.Namespace, cfg: Config) -> Config:
+    sp = cfg.setpoint
+    if getattr(args, "setpoint", None):
+        sp = replace(sp, mode=args.setpoint)
+    if getattr(args, "rate", None) is not None:
+        if not args.rate > 0:
+            raise ValueError(f"--rate must be > 0, got {args.rate}")
+        sp = replace(sp, rate_hz=float(args.rate))
+    return replace(cfg, setpoint=sp)
+
+
+def run_fly(
+    args: argparse.Namespace,
+    cfg: Config,
+    *,
+    latency: LatencyRecorder | None = None,
+    options: LinkOptions | None = None,
+) -> int:
+    """Fly ``cfg.scenario`` over MAVLink as the parsed ``args`` say; return the exit status.
+
+    Parameters
+    ----------
+    args
+        ``connect``, ``setpoint``, ``rate``, ``heartbeat_timeout``, ``signing_key`` and
+        ``out`` (None: no files).
+    cfg
+        The loaded configuration with ``scenario.name`` set.
+    latency
+        Optional telemetry -> setpoint latency recorder (benchmarks).
+    options
+        Link tunables; ``heartbeat_timeout`` from ``args`` overrides its heartbeat timeout.
+
+    Returns
+    -------
+    int
+        The exit status (module notes).
+    """
+    from fw_offboard.logs.flight_log import FlightLogWriter
+    from fw_offboard.logs.tlog import TlogWriter
+    from fw_offboard.runner import run
+
+    try:
+        cfg = _effective_config(args, cfg)
+    except ValueError as exc:
+        _err(str(exc))
+        return EXIT_SETUP
+    try:
+        key = signing_key_from(args)
+    except SigningKeyError as exc:
+        _err(str(exc))
+        return EXIT_SETUP
+    opts = options or LinkOptions()
+    opts = replace(opts, heartbeat_timeout_wall_s=float(getattr(args, "heartbeat_timeout", 10.0)))
+    url = getattr(args, "connect", DEFAULT_URL) or DEFAULT_URL
+    out: Path | None = getattr(args, "out", None)
+    if out is None:  # as for the embedded runs: a fresh folder under runs/
+        out = default_out_dir(cfg.scenario.name)
+    tlog = None
+    created = not out.exists()
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        tlog = TlogWriter(out / TLOG_NAME, fsync=False)
+    except OSError as exc:  # the flight goes on without its logs
+        _err(f"warning: logging degraded: {exc}; flying on")
+        out = None
+    try:
+        link = MavlinkLink(cfg, url, options=opts, signing_key=key, tlog=tlog, latency=latency)
+    except ConnectionError as exc:
+        _err(str(exc))
+        _discard(tlog, out, created)
+        return EXIT_SETUP
+    log = None
+    try:
+        try:
+            info = link.connect()
+            _err(
+                f"connected to system {info.system_id} on {url} "
+                f"(MAV_TYPE {info.mav_type}, autopilot {info.autopilot}, "
+                f"{px4_mode_name(info.custom_mode)})"
+            )
+            link.start()
+        except MavlinkError as exc:
+            _err(str(exc))
+            if link.stats.messages_received == 0:  # no autopilot ever answered
+                _discard(tlog, out, created)
+                tlog = None
+            return EXIT_SETUP
+        except LinkLost as exc:
+            _err(f"link lost while starting: {exc}")
+            return EXIT_LINK_LOST
+        # objects made so far (imports, config) never need collecting: keep the GC's
+        # pauses short in the flight loop (telemetry -> setpoint latency)
+        gc.freeze()
+        _err(f"OFFBOARD confirmed; flying {cfg.scenario.name} ({link.mode} at {link.rate_hz:g} Hz)")
+        if out is not None:
+            try:
+                log = FlightLogWriter(
+                    out,
+                    side="offboard",
+                    parameters=as_parameters(cfg),
+                    info={"fw_link": url, "fw_setpoint_mode": link.mode},
+                    fsync=False,
+                    overwrite=True,
+                )
+            except OSError as exc:  # never stop a flight for its logs
+                _err(f"warning: logging degraded: {exc}; flying on")
+        result = run(cfg, link, log)
+        for e in link.drain_events():
+            if log is not None:
+                log.event(e)
+        status = EXIT_OK if result.completed else EXIT_INCOMPLETE
+        clean_end: str | None = None
+        if link.lost_reason is not None:
+            status = EXIT_LINK_LOST
+        elif result.reason == "interrupted":
+            status = 130
+        elif result.completed:
+            try:
+                clean_end = link.finish()
+            except (MavlinkError, LinkLost) as exc:
+                clean_end = f"failed: {exc}"
+                status = EXIT_END_REFUSED
+        summary = _summary(result.summary, link, url, clean_end)
+        if log is not None:
+            for e in link.drain_events():
+                log.event(e)
+            log.finish(summary)
+            log = None
+        if link.lost_reason is not None:
+            _err(f"link lost: {link.lost_reason} ({link.safe_action})")
+        elif status == EXIT_END_REFUSED:
+            _err(f"clean end refused: {clean_end}")
+        _print_result(summary)
+        return status
+    except KeyboardInterrupt:
+        _err("interrupted: commanding stopped")
+        if log is not None:
+            log.abort("interrupted")
+            log = None
+        return 130
+    finally:
+        if log is not None:
+            log.abort("run failed")
+        link.close()
+        if tlog is not None:
+            tlog.close()
+
+
+def _discard(tlog: Any, out: Path | None, created: bool) -> None:
+    """Leave nothing behind for a connection that never reached an autopilot."""
+    if tlog is not None:
+        tlog.abort()
+        tlog.part_path.unlink(missing_ok=True)
+    if created and out is not None:
+        with contextlib.suppress(OSError):
+            out.rmdir()  # only if empty
+
+
+def _summary(
+    base: dict[str, Any], link: MavlinkLink, url: str, clean_end: str | None
+) -> dict[str, Any]:
+    s = dict(base)
+    st = link.stats
+    span_s = None
+    if st.first_setpoint_time_ms is not None and st.last_setpoint_time_ms is not None:
+        span_s = (st.last_setpoint_time_ms - st.first_setpoint_time_ms) * 1e-3
+    s.update(
+        {
+            "link_url": url,
+            "setpoint_mode": link.mode,
+            "setpoint_rate_hz": link.rate_hz,
+            "setpoints_sent": st.setpoints_sent,
+            "setpoint_rate_measured_hz": (
+                (st.setpoints_sent - 1) / span_s if span_s and st.setpoints_sent > 1 else None
+            ),
+            "autopilot_speed_factor": st.speed_factor,
+            "link_lost_reason": link.lost_reason,
+            "safe_action": link.safe_action,
+            "clean_end": clean_end,
+            "signed": link.codec.signing,
+            "rejected_unsigned_in": link.codec.stats.bad_signature,
+        }
+    )
+    if link.lost_reason is not None:
+        s["end_reason"] = link.lost_reason
+    return s
+
+
+def _print_result(s: dict[str, Any]) -> None:
+    print(summary_table(s), flush=True)
+    if s.get("clean_end"):
+        print(f"  {'clean end':<22} {s['clean_end']}", flush=True)
