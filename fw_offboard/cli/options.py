@@ -43,6 +43,10 @@ def usage_error(prog: str, exc: BaseException | str) -> int:
     return EXIT_USAGE
 
 
+def _file_option(parser: argparse.ArgumentParser, flag: str, help: str) -> None:
+    parser.add_argument(flag, type=Path, default=None, metavar="FILE", help=help)
+
+
 def add_config_options(parser: argparse.ArgumentParser) -> None:
     """Add ``--config FILE`` and the repeatable ``--set KEY=VALUE`` (see `config_from_args`).
 
@@ -51,9 +55,7 @@ def add_config_options(parser: argparse.ArgumentParser) -> None:
     parser
         The command's parser.
     """
-    parser.add_argument(
-        "--config", type=Path, default=None, metavar="FILE", help="TOML configuration file"
-    )
+    _file_option(parser, "--config", "TOML configuration file")
     parser.add_argument(
         "--set",
         action="append",
@@ -91,12 +93,7 @@ def config_from_args(
     return load_config(args.config, [*before, *args.set, *after], base=base)
 
 
-def add_out_option(
-    parser: argparse.ArgumentParser,
-    help: str,
-    *,
-    required: bool = False,
-) -> None:
+def add_out_option(parser: argparse.ArgumentParser, help: str, *, required: bool = False) -> None:
     """Add ``--out DIR``, the folder a command writes to.
 
     Parameters
@@ -145,12 +142,10 @@ def add_signing_key_option(parser: argparse.ArgumentParser) -> None:
     parser
         The command's parser.
     """
-    parser.add_argument(
+    _file_option(
+        parser,
         "--signing-key",
-        type=Path,
-        default=None,
-        metavar="FILE",
-        help="MAVLink 2 signing secret (64 hex characters): sign everything sent, "
+        "MAVLink 2 signing secret (64 hex characters): sign everything sent, "
         "accept only signed messages",
     )
 
@@ -172,10 +167,7 @@ def signing_key_from(args: argparse.Namespace) -> bytes | None:
     return load_signing_key(path) if path is not None else None
 
 
-def add_speed_option(
-    parser: argparse.ArgumentParser,
-    help: str,
-) -> None:
+def add_speed_option(parser: argparse.ArgumentParser, help: str) -> None:
     """Add ``--speed N``, sim time per wall time (default 1).
 
     Parameters
@@ -199,11 +191,7 @@ def add_scenario_option(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--scenario", choices=PLANT_SCENARIOS, default="takeoff")
 
 
-def add_dt_option(
-    parser: argparse.ArgumentParser,
-    default: float,
-    help: str,
-) -> None:
+def add_dt_option(parser: argparse.ArgumentParser, default: float, help: str) -> None:
     """Add ``--dt S``, the plant's physics step in seconds.
 
     Parameters

@@ -282,7 +282,7 @@ class LogClient:
         label = f"log {entry.log_id}"
         re_requests = 0
         reason = ""
-        with ResumableFile(final, entry, self.clock) as part:
+        with contextlib.closing(ResumableFile(final, entry, self.clock)) as part:
             ranges = part.ranges
             try:
                 part.save()

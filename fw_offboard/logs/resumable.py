@@ -14,7 +14,6 @@ import json
 import os
 from collections.abc import Callable, Iterable
 from pathlib import Path
-from types import TracebackType
 
 from fw_offboard.logs.atomic import atomic_write_text, part_path
 from fw_offboard.logs.log_entry import LogEntry
@@ -147,7 +146,7 @@ class ResumableFile:
 
     Notes
     -----
-    Use as a context manager: the file is closed on exit; then `finish` checks and renames.
+    `close` it (``contextlib.closing``), then `finish` checks and renames.
     """
 
     def __init__(self, final: Path, entry: LogEntry, clock: Callable[[], float]) -> None:
@@ -167,18 +166,11 @@ class ResumableFile:
         self.ranges = ranges
         #: Bytes already held from an earlier, interrupted run (0: fresh start).
         self.resumed_bytes = ranges.total()
-        self._fh = open(self.part, mode)  # noqa: SIM115 - closed by __exit__
+        self._fh = open(self.part, mode)  # noqa: SIM115 - closed by the caller
         self._saved_at = self.clock()
 
-    def __enter__(self) -> ResumableFile:
-        return self
-
-    def __exit__(
-        self,
-        exc_type: type[BaseException] | None,
-        exc: BaseException | None,
-        tb: TracebackType | None,
-    ) -> None:
+    def close(self) -> None:
+        """Close the ``.part`` file (then `finish`)."""
         self._fh.close()
 
     def write(self, ofs: int, data: bytes) -> None:
