@@ -13,7 +13,7 @@ Typical use::
     result = run(cfg, h.link)
     h.link.finish()
 
-``fly(args, cfg, harness)`` runs ``fw_offboard.fly.run_fly`` (summary.json, logs and all) on
+``fly(args, cfg, harness)`` runs ``fw_offboard.cli.fly.run_fly`` (summary.json, logs and all) on
 the harness instead of a socket.
 """
 
@@ -171,8 +171,8 @@ class SimTransport:
 
 
 def fly(args: argparse.Namespace, cfg: Config, harness: Harness, **kw: object) -> int:
-    """``fw_offboard.fly.run_fly(args, cfg)`` with its link on ``harness`` (no socket)."""
-    import fw_offboard.fly as fly_mod
+    """``fw_offboard.cli.fly.run_fly(args, cfg)`` with its link on ``harness`` (no socket)."""
+    import fw_offboard.cli.fly as fly_mod
 
     made: list[MavlinkLink] = []
 

@@ -22,8 +22,8 @@ from tests.log_checks import check_csv, check_tlog, check_ulog
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from fly_fake_autopilot import FakeAutopilot, FakeOptions  # noqa: E402
 
+from fw_offboard.cli.fly import EXIT_LINK_LOST, EXIT_OK, EXIT_SETUP, run_fly  # noqa: E402
 from fw_offboard.config import load_config  # noqa: E402
-from fw_offboard.fly import EXIT_LINK_LOST, EXIT_OK, EXIT_SETUP, run_fly  # noqa: E402
 from tests.ports import free_udp_port
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -64,7 +64,8 @@ def test_no_heartbeat_is_a_clear_error_and_exit_2():
         [
             sys.executable,
             "-m",
-            "fw_offboard.fly",
+            "fw_offboard.cli",
+            "fly",
             "takeoff",
             "--connect",
             f"udpin:127.0.0.1:{port}",

@@ -72,7 +72,8 @@ def fly(scenario: str, port: int, out: Path, *extra: str) -> subprocess.Popen:
     cmd = [
         sys.executable,
         "-m",
-        "fw_offboard.fly",
+        "fw_offboard.cli",
+        "fly",
         scenario,
         "--connect",
         f"udpin:127.0.0.1:{port}",

@@ -23,6 +23,8 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
+from fw_offboard.cli.options import add_connect_option, add_signing_key_option, signing_key_from
+from fw_offboard.cli.runs import SCENARIOS, add_run_options, default_out_dir, summary_table
 from fw_offboard.config import Config, as_parameters
 from fw_offboard.links import LinkLost
 from fw_offboard.links.mavlink import (
@@ -33,7 +35,7 @@ from fw_offboard.links.mavlink import (
     MavlinkLink,
     px4_mode_name,
 )
-from fw_offboard.mavlink.adapter import SigningKeyError, load_signing_key
+from fw_offboard.mavlink.adapter import SigningKeyError
 
 EXIT_OK = 0
 EXIT_INCOMPLETE = 1
@@ -43,21 +45,29 @@ EXIT_END_REFUSED = 4
 TLOG_NAME = "flight.tlog"
 
 
+def add_parser(sub: Any) -> None:
+    """Add ``fly`` to the ``fw-offboard`` sub-parsers.
+
+    Parameters
+    ----------
+    sub
+        What ``ArgumentParser.add_subparsers`` returned.
+    """
+    fly = sub.add_parser("fly", help="fly PX4 or fw-sim over MAVLink from this process")
+    fly.add_argument("scenario", choices=SCENARIOS)
+    add_run_options(fly)
+    add_arguments(fly)
+
+
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    """Add the ``fly`` options (the scenario, --config, --set and --out are the CLI's).
+    """Add the options of ``fly`` itself (the scenario and `add_run_options` are apart).
 
     Parameters
     ----------
     parser
         The ``fly`` sub-command parser.
     """
-    parser.add_argument(
-        "--connect",
-        default=DEFAULT_URL,
-        metavar="URL",
-        help=f"MAVLink connection: udpin:/udpout:/tcp:HOST:PORT or serial:DEV:BAUD "
-        f"(default {DEFAULT_URL}, where PX4 SITL and fw-sim send)",
-    )
+    add_connect_option(parser, default=DEFAULT_URL)
     parser.add_argument(
         "--setpoint",
         choices=("rates", "attitude"),
@@ -79,13 +89,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="S",
         help="seconds to wait for the autopilot HEARTBEAT (default 10)",
     )
-    parser.add_argument(
-        "--signing-key",
-        type=Path,
-        default=None,
-        metavar="FILE",
-        help="MAVLink 2 signing secret (64 hex characters): sign everything sent",
-    )
+    add_signing_key_option(parser)
 
 
 def _err(text: str) -> None:
@@ -138,20 +142,16 @@ def run_fly(
     except ValueError as exc:
         _err(str(exc))
         return EXIT_SETUP
-    key = None
-    if getattr(args, "signing_key", None) is not None:
-        try:
-            key = load_signing_key(args.signing_key)
-        except SigningKeyError as exc:
-            _err(str(exc))
-            return EXIT_SETUP
+    try:
+        key = signing_key_from(args)
+    except SigningKeyError as exc:
+        _err(str(exc))
+        return EXIT_SETUP
     opts = options or LinkOptions()
     opts = replace(opts, heartbeat_timeout_wall_s=float(getattr(args, "heartbeat_timeout", 10.0)))
     url = getattr(args, "connect", DEFAULT_URL) or DEFAULT_URL
     out: Path | None = getattr(args, "out", None)
     if out is None:  # as for the embedded runs: a fresh folder under runs/
-        from fw_offboard.cli import default_out_dir
-
         out = default_out_dir(cfg.scenario.name)
     tlog = None
     created = not out.exists()
@@ -285,19 +285,6 @@ def _summary(
 
 
 def _print_result(s: dict[str, Any]) -> None:
-    from fw_offboard.cli import summary_table
-
     print(summary_table(s), flush=True)
     if s.get("clean_end"):
         print(f"  {'clean end':<22} {s['clean_end']}", flush=True)
-
-
-def main(argv: list[str] | None = None) -> int:
-    """``python -m fw_offboard.fly SCENARIO [options]``: the same as ``fw-offboard fly``."""
-    from fw_offboard.cli import main as cli_main
-
-    return cli_main(["fly", *(sys.argv[1:] if argv is None else argv)])
-
-
-if __name__ == "__main__":
-    sys.exit(main())
