@@ -7,9 +7,9 @@ which may differ from the truth on purpose). Pure functions of scalars; see ``do
 from __future__ import annotations
 
 import math
-from dataclasses import replace
+from dataclasses import fields, replace
 
-from fw_offboard.config import Airframe, Environment, Estimate
+from fw_offboard.config import Airframe, Environment, Estimate, Truth
 
 #: Below this airspeed the angle of attack is taken as the pitch (no flow direction).
 V_EPS_MPS = 1e-3
@@ -136,6 +136,12 @@ def pitch_accel_from_elevator(
     )
     moment = dynamic_factor(af, env) * airspeed_mps * airspeed_mps * chord * cm
     return moment / af.jyy_kgm2
+
+
+def truth_of(af: Airframe, truth: Truth) -> Airframe:
+    """The plant's airframe: ``af`` with every key that ``truth`` sets replaced."""
+    changes = {f.name: getattr(truth, f.name) for f in fields(truth)}
+    return replace(af, **{k: v for k, v in changes.items() if v is not None})
 
 
 def estimate_of(af: Airframe, est: Estimate) -> Airframe:

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 import tomllib
+import types
 import typing
 from dataclasses import dataclass, field, fields, is_dataclass, replace
 from pathlib import Path
@@ -49,13 +50,123 @@ class Airframe:
     elevator_limit_rad: float = 0.35
 
 
+#: A moment of the flight: a sim time in seconds ("12.5"), or an event the plant can see:
+#: "rotation" (rolling at the rotation speed), "short_final" (descending through 5 m),
+#: "flare" (descending through ``reference.flare_height_m``), "mid_flare" (through half of
+#: it). "" means never.
+Trigger = typing.NewType("Trigger", str)
+TRIGGER_EVENTS = ("rotation", "short_final", "flare", "mid_flare")
+
+
 @dataclass(frozen=True, slots=True)
 class Environment:
-    """Air and gravity (Table I: rho and g), calm air by default."""
+    """Air, gravity and wind (Table I: rho and g); calm air by default.
+
+    Wind follows ``real-air.md`` sections 2 and 3 (MIL-F-8785C): a mean wind along the
+    runway, Dryden turbulence (u_g, w_g, q_g) and a discrete 1-cosine gust.
+    """
 
     rho_kgpm3: float = 1.22
     g_mps2: float = 9.81
+    #: Mean wind along the runway, + from ahead (headwind), - tailwind; with the "log"
+    #: profile this is its value at 20 ft (6.1 m).
     headwind_mps: float = 0.0
+    wind_profile: Literal["uniform", "log"] = "uniform"
+    turbulence: Literal["none", "dryden"] = "none"
+    #: Wind speed at 20 ft that sets the Dryden intensities (sigma_w = 0.1 W20).
+    w20_mps: float = 0.0
+    #: Seed of the turbulence (a campaign gives each run its own).
+    seed: int = 0
+    #: Discrete 1-cosine gust: vertical (+ up) and horizontal (+ headwind) amplitudes.
+    gust_vertical_mps: float = 0.0
+    gust_horizontal_mps: float = 0.0
+    #: Build-up time of the gust (the 1-cosine half period).
+    gust_length_s: float = 1.0
+    #: "pass": up and back down again (a full 1-cosine); "hold": builds up and stays.
+    gust_shape: Literal["pass", "hold"] = "pass"
+    gust_at: Trigger = Trigger("")
+
+
+@dataclass(frozen=True, slots=True)
+class Truth:
+    """The plant's airframe where it differs from ``[airframe]`` (what the law believes).
+
+    Each key is an :class:`Airframe` key; unset (None) means the plant has the
+    ``[airframe]`` value. ``[estimate]`` then scales the law's belief from ``[airframe]``:
+    the two compose (the plant flies ``truth``, the law flies ``estimate`` of ``airframe``).
+    """
+
+    mass_kg: float | None = None
+    wing_area_m2: float | None = None
+    cl_max: float | None = None
+    mu_roll: float | None = None
+    cl0: float | None = None
+    cl_alpha_per_rad: float | None = None
+    post_stall_slope_per_rad: float | None = None
+    cd0: float | None = None
+    oswald_e: float | None = None
+    span_m: float | None = None
+    thrust_max_n: float | None = None
+    tail_strike_pitch_rad: float | None = None
+    jyy_kgm2: float | None = None
+    cm0: float | None = None
+    cm_alpha_per_rad: float | None = None
+    cm_q: float | None = None
+    cm_delta_e_per_rad: float | None = None
+    elevator_limit_rad: float | None = None
+
+
+@dataclass(frozen=True, slots=True)
+class Sensors:
+    """What the law measures: noise and latency on the state (off by default).
+
+    The sigmas are the "typical" set of ``real-air.md`` section 4 (a small fixed-wing's
+    EKF2 outputs); ``noise_scale`` multiplies all of them (0: perfect state, 1: typical).
+    """
+
+    noise_scale: float = 0.0
+    alt_sigma_m: float = 0.1
+    speed_sigma_mps: float = 0.2
+    airspeed_sigma_mps: float = 0.2
+    pitch_sigma_rad: float = 0.01
+    q_sigma_radps: float = 0.02
+    climb_rate_sigma_mps: float = 0.2
+    #: Age of the measurement when the law gets it (estimator and link).
+    latency_s: float = 0.0
+    seed: int = 0
+
+
+@dataclass(frozen=True, slots=True)
+class LinkFaults:
+    """Faults injected in-process between the controller and the plant or the socket."""
+
+    #: Independent loss, each message in each direction.
+    loss_prob: float = 0.0
+    #: Two-state (Gilbert) burst loss: the long-run share of messages lost ...
+    burst_loss_prob: float = 0.0
+    #: ... in bursts of this mean length (messages).
+    burst_length_mean: float = 5.0
+    #: One-way latency, and its uniform jitter (+-).
+    latency_s: float = 0.0
+    jitter_s: float = 0.0
+    #: An outage (nothing gets through) of this length, starting at ``outage_at``.
+    outage_s: float = 0.0
+    outage_at: Trigger = Trigger("")
+    seed: int = 0
+
+
+@dataclass(frozen=True, slots=True)
+class VerdictCriteria:
+    """What a safe flight is (``real-air.md`` section 6); every run is judged on these.
+
+    A stall (alpha past the stall angle in the air) or a tail strike always fails a flight.
+    """
+
+    max_sink_mps: float = 0.6
+    min_touchdown_pitch_rad: float = 0.0
+    max_touchdown_pitch_rad: float = 0.2
+    max_touchdown_miss_m: float = 15.0
+    max_bounces: int = 1
 
 
 @dataclass(frozen=True, slots=True)
@@ -141,6 +252,8 @@ class Scenario:
     landing_u_mps: float = 5.16
     glide_intercept_m: float = 20.0
     runway_after_touchdown_m: float = 150.0
+    #: Runway length from the take-off start (x = 0); a flight must stop on it.
+    runway_length_m: float = 800.0
     max_time_s: float = 400.0
 
 
@@ -200,6 +313,10 @@ class Config:
     scenario: Scenario = field(default_factory=Scenario)
     setpoint: Setpoint = field(default_factory=Setpoint)
     sim: Sim = field(default_factory=Sim)
+    truth: Truth = field(default_factory=Truth)
+    sensors: Sensors = field(default_factory=Sensors)
+    link: LinkFaults = field(default_factory=LinkFaults)
+    verdict: VerdictCriteria = field(default_factory=VerdictCriteria)
 
 
 def paper_config(scenario: ScenarioName = "mission") -> Config:
@@ -219,7 +336,7 @@ _POSITIVE = {
         "mass_kg wing_area_m2 cl_max cl_alpha_per_rad oswald_e span_m thrust_max_n "
         "tail_strike_pitch_rad jyy_kgm2 elevator_limit_rad"
     ),
-    "environment": "rho_kgpm3 g_mps2",
+    "environment": "rho_kgpm3 g_mps2 gust_length_s",
     "law": "sat_L sat_M k_T k_theta k_q",
     "estimate": "mass_scale",
     "reference": (
@@ -229,7 +346,11 @@ _POSITIVE = {
         "flare_height_m flare_sink_mps takeoff_d landing_d"
     ),
     "phases": "taxi_exit_frac climb_capture_m stop_speed_mps",
-    "scenario": "target_alt_m landing_alt_m landing_u_mps runway_after_touchdown_m max_time_s",
+    "scenario": (
+        "target_alt_m landing_alt_m landing_u_mps runway_after_touchdown_m runway_length_m "
+        "max_time_s"
+    ),
+    "truth": "mass_kg wing_area_m2 cl_max thrust_max_n jyy_kgm2 span_m oswald_e",
     "sim": "physics_dt_s control_dt_s",
     "setpoint": "rate_time_constant_s attitude_time_constant_s rate_hz",
 }
@@ -238,7 +359,16 @@ _NON_NEGATIVE = {
     "estimate": "cd0_scale mu_scale",
     "reference": "climb_rate_gain_radpmps",
     "scenario": "hold_time_s glide_intercept_m",
+    "environment": "w20_mps",
+    "truth": "mu_roll cd0 post_stall_slope_per_rad",
+    "sensors": (
+        "noise_scale alt_sigma_m speed_sigma_mps airspeed_sigma_mps pitch_sigma_rad "
+        "q_sigma_radps climb_rate_sigma_mps latency_s"
+    ),
+    "link": "loss_prob burst_loss_prob latency_s jitter_s outage_s",
+    "verdict": "max_sink_mps max_touchdown_miss_m max_bounces",
 }
+_PROBABILITIES = {"link": "loss_prob burst_loss_prob"}
 
 
 def validate(cfg: Config) -> Config:
@@ -257,8 +387,28 @@ def validate(cfg: Config) -> Config:
         for section_name, names in table.items():
             for name in names.split():
                 value = getattr(getattr(cfg, section_name), name)
-                if not ok(value):
+                if value is not None and not ok(value):
                     raise ConfigError(f"{section_name}.{name}: {rule}, got {value}")
+    for section_name, names in _PROBABILITIES.items():
+        for name in names.split():
+            value = getattr(getattr(cfg, section_name), name)
+            if not value < 1.0:
+                raise ConfigError(f"{section_name}.{name}: must be in [0, 1), got {value}")
+    if cfg.link.burst_length_mean < 1.0:
+        raise ConfigError(
+            f"link.burst_length_mean: must be >= 1 message, got {cfg.link.burst_length_mean}"
+        )
+    for key, trig in (
+        ("environment.gust_at", cfg.environment.gust_at),
+        ("link.outage_at", cfg.link.outage_at),
+    ):
+        trigger_time_s(key, trig)
+    v = cfg.verdict
+    if v.min_touchdown_pitch_rad > v.max_touchdown_pitch_rad:
+        raise ConfigError(
+            "verdict.min_touchdown_pitch_rad: must be <= verdict.max_touchdown_pitch_rad "
+            f"({v.max_touchdown_pitch_rad}), got {v.min_touchdown_pitch_rad}"
+        )
     law = cfg.law
     if law.sat_M <= law.sat_L:
         raise ConfigError(f"law.sat_M: must be > law.sat_L ({law.sat_L}), got {law.sat_M}")
@@ -295,8 +445,34 @@ def validate(cfg: Config) -> Config:
 # --- loading ----------------------------------------------------------------------------
 
 
+def trigger_time_s(key: str, trigger: str) -> float | None:
+    """The time of a :data:`Trigger` in seconds, None for an event or for never.
+
+    Raises :class:`ConfigError` naming ``key`` for anything else.
+    """
+    if trigger == "" or trigger in TRIGGER_EVENTS:
+        return None
+    try:
+        t = float(trigger)
+    except ValueError:
+        t = math.nan
+    if not (math.isfinite(t) and t >= 0.0):
+        raise ConfigError(
+            f"{key}: must be a time in s >= 0 or one of {', '.join(TRIGGER_EVENTS)}, "
+            f"got {trigger!r}"
+        )
+    return t
+
+
 def _coerce(key: str, annotation: Any, value: Any) -> Any:
     """Return ``value`` as the field's type, or raise ConfigError naming ``key``."""
+    if annotation is Trigger:  # a time (a TOML number) or an event name
+        if isinstance(value, bool) or not isinstance(value, int | float | str):
+            raise ConfigError(f"{key}: must be a time in s or an event name, got {value!r}")
+        return Trigger(str(value))
+    if typing.get_origin(annotation) in (typing.Union, types.UnionType):
+        inner = [a for a in typing.get_args(annotation) if a is not type(None)]
+        return _coerce(key, inner[0], value)
     if typing.get_origin(annotation) is Literal:
         choices = typing.get_args(annotation)
         if value not in choices:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 
-from fw_offboard.airframe import estimate_of, is_stalled, stall_speed_mps
+from fw_offboard.airframe import estimate_of, is_stalled, stall_speed_mps, truth_of
 from fw_offboard.config import Config
 from fw_offboard.records import ContactEvent, LawRecord, Phase, PlantRecord
 from fw_offboard.state import VehicleState
@@ -18,6 +18,7 @@ class SummaryBuilder:
 
     def __init__(self, cfg: Config) -> None:
         self.cfg = cfg
+        self.truth = truth_of(cfg.airframe, cfg.truth)
         self.n = 0
         self.sq = [0.0, 0.0, 0.0]
         self.saturated_s = 0.0
@@ -43,7 +44,7 @@ class SummaryBuilder:
         alpha = plant.alpha_rad if plant else st.alpha_rad
         if on_ground:
             self.max_pitch_ground = max(self.max_pitch_ground, pitch)
-        elif is_stalled(alpha, self.cfg.airframe):
+        elif is_stalled(alpha, self.truth):
             self.stall = True
         if law is not None:
             self.n += 1
@@ -95,7 +96,7 @@ class SummaryBuilder:
             "liftoff_distance_m": first_lift.x_m if first_lift else None,
             "max_pitch_on_ground_rad": self.max_pitch_ground,
             "tail_strike": any(e.kind == "tail_strike" for e in self.contacts)
-            or self.max_pitch_ground >= cfg.airframe.tail_strike_pitch_rad,
+            or self.max_pitch_ground >= self.truth.tail_strike_pitch_rad,
             "stall": self.stall,
             "alt_hold_error_max_m": self.hold_err_max,
             "touchdown_time_s": (first_td.timestamp - t0) * 1e-6 if first_td else None,

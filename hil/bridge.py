@@ -28,6 +28,7 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
+from fw_offboard.airframe import truth_of
 from fw_offboard.config import Config
 from fw_offboard.records import EventRecord, PlantRecord
 from hil.sensors import (
@@ -197,7 +198,7 @@ class LockstepBridge:
         if not 0 < round(physics_dt_s * 1e6) <= 100_000:
             raise ValueError(f"physics step must be in (0, 0.1] s, got {physics_dt_s}")
         self.plant = Plant(
-            cfg.airframe,
+            truth_of(cfg.airframe, cfg.truth),
             cfg.environment,
             physics_dt_s,
             state,

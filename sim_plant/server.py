@@ -35,6 +35,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
+from fw_offboard.airframe import truth_of
 from fw_offboard.config import Config, ScenarioName, as_parameters
 from fw_offboard.logs.flight_log import FlightLogWriter
 from fw_offboard.logs.tlog import TlogWriter
@@ -144,7 +145,7 @@ class SimServer:
         )
         self.codec = MavCodec(1, 1, options.signing_key)
         self.plant = Plant(
-            cfg.airframe,
+            truth_of(cfg.airframe, cfg.truth),
             cfg.environment,
             cfg.sim.physics_dt_s,
             initial_plant_state(cfg),

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from fw_offboard.airframe import truth_of
 from fw_offboard.config import Config
 from fw_offboard.records import ContactEvent, EventRecord, PlantRecord
 from fw_offboard.state import Command, VehicleState
@@ -27,7 +28,7 @@ class EmbeddedLink:
         self.cfg = cfg
         self.n_sub = cfg.sim.substeps
         self.plant = Plant(
-            cfg.airframe,
+            truth_of(cfg.airframe, cfg.truth),
             cfg.environment,
             cfg.sim.control_dt_s / self.n_sub,
             state or initial_plant_state(cfg),
