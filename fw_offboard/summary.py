@@ -112,7 +112,7 @@ class SummaryBuilder:
             "runway_end_x_m": runway_end,
             "stopped_on_runway": (
                 bool(last.ground_speed_mps <= cfg.phases.stop_speed_mps and final_x <= runway_end)
-                if first_td and last and runway_end is not None
+                if first_td and last and final_x is not None and runway_end is not None
                 else None
             ),
             "final_speed_mps": last.ground_speed_mps if last else None,

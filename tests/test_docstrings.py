@@ -25,6 +25,12 @@ CORE = [
     "fw_offboard.px4",
     "sim_plant.dynamics",
     "sim_plant.observe",
+    "sim_plant.plant",
+    "sim_plant.sensors",
+    "sim_plant.constants",
+    "fw_offboard.px4_setpoint",
+    "fw_offboard.links.setpoint",
+    "fw_offboard.links.telemetry",
 ]
 
 

@@ -106,7 +106,13 @@ PURE = [
     "sim_plant/dynamics.py",
     "sim_plant/observe.py",
     "sim_plant/attitude_loop.py",
+    "sim_plant/plant.py",
+    "sim_plant/sensors.py",
+    "sim_plant/constants.py",
+    "fw_offboard/px4_setpoint.py",
+    "sim_plant/px4_shell/setpoint_filter.py",
     "hil/sensors.py",
+    "hil/bridge.py",
 ]
 EDGES = {
     "socket",

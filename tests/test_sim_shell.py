@@ -310,8 +310,9 @@ def test_message_interval_and_request_message(sim: InProcessSim) -> None:
     assert acks(out, 512) == [ACCEPTED]
     (av,) = [m for m in out if m.name == "AUTOPILOT_VERSION"]
     caps = av["capabilities"]
-    for bit in (8192, 128, 2, 8, 4):  # MAVLINK2, SET_ATTITUDE_TARGET, PARAM_FLOAT, CMD_INT, M_INT
+    for bit in (8192, 64, 2, 8, 4):  # MAVLINK2, SET_ATTITUDE_TARGET, PARAM_FLOAT, CMD_INT, M_INT
         assert caps & bit
+    assert not caps & 128  # no SET_POSITION_TARGET_LOCAL_NED: the shell takes none
     out = sim.push(c.command(520, 1.0, target=0))  # legacy request, broadcast allowed
     assert acks(out, 520) == [ACCEPTED]
     assert any(m.name == "AUTOPILOT_VERSION" for m in out)
@@ -375,20 +376,23 @@ def test_other_client_ids_and_own_echo_ignored(sim: InProcessSim) -> None:
     assert not sim.shell.armed
 
 
-def test_setpoint_acceptance_rule_is_one_pure_function() -> None:
-    from sim_plant.px4_shell.setpoint_filter import Verdict, decide_attitude_target
+def test_the_shell_and_the_link_use_one_acceptance_rule() -> None:
+    import fw_offboard.links.setpoint as link_setpoint
+    import fw_offboard.px4_setpoint as rule
+    import sim_plant.px4_shell.setpoint_filter as shell_filter
 
-    q, r = (1.0, 0.0, 0.0, 0.0), (0.0, 0.1, 0.0)
-    d = decide_attitude_target(0, q, r, 0.5, None, 0.2)
-    assert d.verdict is Verdict.ACCEPT and d.throttle == 0.5 and d.refreshes_proof_of_life
-    d = decide_attitude_target(64, q, r, 0.9, None, 0.2)  # ignores thrust: keeps the last
-    assert d.verdict is Verdict.ACCEPT and d.throttle == 0.2 and not d.refreshes_proof_of_life
-    assert decide_attitude_target(128 | 1, q, r, 0.5, None, 0.2).verdict is Verdict.IGNORE
-    not_unit = decide_attitude_target(0, (1.0, 1.0, 0.0, 0.0), r, 0.5, None, 0.2)
-    assert not_unit.verdict is Verdict.REJECT
-    assert decide_attitude_target(0, q, r, 1.5, None, 0.2).verdict is Verdict.REJECT
-    d = decide_attitude_target(32 | 64, q, r, math.nan, [0.7, 0.0, 0.0], 0.2)  # thrust_body
-    assert d.verdict is Verdict.ACCEPT and d.throttle == 0.7 and d.refreshes_proof_of_life
+    assert shell_filter.decide_attitude_target is rule.decide_attitude_target
+    assert link_setpoint.decide_attitude_target is rule.decide_attitude_target
+
+
+def test_a_setpoint_without_thrust_changes_nothing(sim: InProcessSim) -> None:
+    c = sim.client
+    sim.push(c.attitude_target(pitch_rad=0.1, throttle=0.4, type_mask=7))
+    sh = sim.shell
+    before, t_before = sh.setpoint, sh.last_setpoint_us
+    sim.push(c.attitude_target(pitch_rad=0.3, throttle=0.9, type_mask=7 | 64))
+    assert sh.setpoint is before and sh.last_setpoint_us == t_before
+    assert sh.counters.setpoints_no_thrust == 1
 
 
 def test_observe_plant_is_what_telemetry_sees(sim: InProcessSim) -> None:

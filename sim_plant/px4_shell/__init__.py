@@ -92,12 +92,7 @@ from sim_plant.px4_shell.outputs import (
     ShellCounters,
 )
 from sim_plant.px4_shell.params import PARAMS, ParamServer, ParamSpec
-from sim_plant.px4_shell.setpoint_filter import (
-    SetpointDecision,
-    SetpointFilter,
-    Verdict,
-    decide_attitude_target,
-)
+from sim_plant.px4_shell.setpoint_filter import SetpointFilter
 from sim_plant.px4_shell.shell import Px4Shell
 
 __all__ = [
@@ -120,11 +115,8 @@ __all__ = [
     "ParamServer",
     "ParamSpec",
     "Px4Shell",
-    "SetpointDecision",
     "SetpointFilter",
     "ShellCounters",
-    "Verdict",
-    "decide_attitude_target",
     "hold_land_setpoint",
     "offboard_loss_action",
     "offboard_signal_ok",

@@ -24,15 +24,15 @@ _BROADCAST_OK = {
     MavCmd.REQUEST_AUTOPILOT_CAPABILITIES,
 }
 
-#: AUTOPILOT_VERSION capabilities. SET_POSITION_TARGET_LOCAL_NED (128) stands where
-#: SET_ATTITUDE_TARGET (64) was meant: kept as it was sent (see the test of the bits).
+#: AUTOPILOT_VERSION capabilities: those of PX4 that this shell honours (no position
+#: targets: it takes SET_ATTITUDE_TARGET only).
 CAPABILITIES = int(
     MavProtocolCapability.MISSION_FLOAT
     | MavProtocolCapability.PARAM_FLOAT
     | MavProtocolCapability.MISSION_INT
     | MavProtocolCapability.COMMAND_INT
     | MavProtocolCapability.PARAM_ENCODE_BYTEWISE
-    | MavProtocolCapability.SET_POSITION_TARGET_LOCAL_NED
+    | MavProtocolCapability.SET_ATTITUDE_TARGET
     | MavProtocolCapability.MAVLINK2
 )
 

@@ -421,6 +421,7 @@ class Px4Shell:
             target=self.setpoint if self.offboard else None,
             mass_kg=self.cfg.airframe.mass_kg,
             mav_type=px4_round(self.params["MAV_TYPE"], 1),
+            environment=self.cfg.environment,
         )
 
     def telemetry(self, now_us: int) -> list[Outgoing]:
