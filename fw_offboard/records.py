@@ -47,6 +47,9 @@ class PlantRecord:
     friction_n: float
     thrust_n: float
     pitch_accel_radps2: float
+    #: The wind the plant applied over the step (+ headwind, + updraft).
+    wind_headwind_mps: float = 0.0
+    wind_updraft_mps: float = 0.0
 
 
 @dataclass(frozen=True, slots=True)

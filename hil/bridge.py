@@ -28,7 +28,6 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
-from fw_offboard.airframe import truth_of
 from fw_offboard.config import Config
 from fw_offboard.records import EventRecord, PlantRecord
 from hil.sensors import (
@@ -197,9 +196,8 @@ class LockstepBridge:
         state = state or initial_plant_state(cfg)
         if not 0 < round(physics_dt_s * 1e6) <= 100_000:
             raise ValueError(f"physics step must be in (0, 0.1] s, got {physics_dt_s}")
-        self.plant = Plant(
-            truth_of(cfg.airframe, cfg.truth),
-            cfg.environment,
+        self.plant = Plant.for_config(
+            cfg,
             physics_dt_s,
             state,
             held=(not state.on_ground) if hold_until_armed is None else hold_until_armed,

@@ -9,7 +9,7 @@ from __future__ import annotations
 from fw_offboard.config import Config
 from fw_offboard.records import PlantRecord
 from fw_offboard.state import VehicleState
-from sim_plant.dynamics import Forces, PlantState
+from sim_plant.dynamics import CALM, Forces, PlantState, WindSample
 
 
 def initial_plant_state(cfg: Config) -> PlantState:
@@ -51,8 +51,10 @@ def vehicle_state(
     )
 
 
-def plant_record(s: PlantState, f: Forces, thrust_n: float, timestamp_us: int) -> PlantRecord:
-    """The ``fw_plant_state`` record of a plant state and the inputs applied to it."""
+def plant_record(
+    s: PlantState, f: Forces, thrust_n: float, timestamp_us: int, wind: WindSample = CALM
+) -> PlantRecord:
+    """The ``fw_plant_state`` record of a plant state, the inputs and the wind applied to it."""
     return PlantRecord(
         timestamp=timestamp_us,
         x_m=s.x_m,
@@ -68,4 +70,6 @@ def plant_record(s: PlantState, f: Forces, thrust_n: float, timestamp_us: int) -
         friction_n=f.friction_n,
         thrust_n=thrust_n,
         pitch_accel_radps2=f.pitch_accel_radps2,
+        wind_headwind_mps=wind.headwind_mps,
+        wind_updraft_mps=wind.updraft_mps,
     )

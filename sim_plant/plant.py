@@ -15,10 +15,20 @@ batch of these values stepped by the same function.
 
 from __future__ import annotations
 
-from fw_offboard.config import Airframe, Environment
+from fw_offboard.airframe import truth_of
+from fw_offboard.config import Airframe, Config, Environment
 from fw_offboard.records import ContactEvent, EventRecord, PlantRecord, describe_contact
-from sim_plant.dynamics import Forces, PlantEvent, PlantInputs, PlantState, advance, forces
+from sim_plant.dynamics import (
+    Forces,
+    PlantEvent,
+    PlantInputs,
+    PlantState,
+    WindSample,
+    advance,
+    forces,
+)
 from sim_plant.observe import plant_record
+from sim_plant.wind import WindField
 
 #: Inputs that apply nothing (the paper's tau model: no thrust, no pitch acceleration).
 NO_INPUTS = PlantInputs()
@@ -41,6 +51,9 @@ class Plant:
         Start held: the state is not integrated (time still runs) until :meth:`release`.
     rest_inputs
         The inputs whose forces a held plant shows (default :data:`NO_INPUTS`).
+    wind
+        The air it flies in (:class:`~sim_plant.wind.WindField`, sampled once per step);
+        None: ``environment.headwind_mps``, uniform and steady.
     """
 
     def __init__(
@@ -52,6 +65,7 @@ class Plant:
         *,
         held: bool = False,
         rest_inputs: PlantInputs = NO_INPUTS,
+        wind: WindField | None = None,
     ) -> None:
         if not physics_dt_s > 0.0:
             raise ValueError(f"physics step must be > 0 s, got {physics_dt_s}")
@@ -64,11 +78,42 @@ class Plant:
         self.held = held
         self.rest_inputs = rest_inputs
         self.inputs = rest_inputs
+        self.wind = wind
+        #: The wind over the last step.
+        self.wind_sample = WindSample(environment.headwind_mps)
         #: Thrust applied over the last step (after the [0, T_max] limit).
         self.thrust_n = 0.0
-        self.forces: Forces = forces(self.state, rest_inputs, airframe, environment)
+        self.forces: Forces = forces(
+            self.state, rest_inputs, airframe, environment, self.wind_sample
+        )
         self._contacts: list[ContactEvent] = []
         self._events: list[EventRecord] = []
+
+    @classmethod
+    def for_config(
+        cls,
+        cfg: Config,
+        physics_dt_s: float,
+        state: PlantState | None = None,
+        *,
+        held: bool = False,
+        rest_inputs: PlantInputs = NO_INPUTS,
+    ) -> Plant:
+        """The plant of a run: ``truth_of(airframe, truth)`` in ``cfg``'s environment and wind.
+
+        Every host builds its plant here, so all of them fly the same truth and air.
+        """
+        af = truth_of(cfg.airframe, cfg.truth)
+        wind = WindField(cfg, af)
+        return cls(
+            af,
+            cfg.environment,
+            physics_dt_s,
+            state,
+            held=held,
+            rest_inputs=rest_inputs,
+            wind=None if wind.calm else wind,
+        )
 
     # --- stepping -------------------------------------------------------------------------
 
@@ -81,11 +126,17 @@ class Plant:
         af, env = self.airframe, self.environment
         t0 = self.time_us
         self.inputs = inputs
+        if self.wind is not None:
+            s = self.state
+            self.wind_sample = self.wind.sample(
+                t0 * 1e-6, s.alt_m, s.on_ground, self.forces.airspeed_mps, self.dt_s
+            )
+        wd = self.wind_sample
         if self.held:
-            self.forces = forces(self.state, self.rest_inputs, af, env)
+            self.forces = forces(self.state, self.rest_inputs, af, env, wd)
             self.thrust_n = 0.0
         else:
-            r = advance(self.state, inputs, af, env, self.dt_s, with_forces=with_forces)
+            r = advance(self.state, inputs, af, env, self.dt_s, with_forces=with_forces, wind=wd)
             self.state, self.thrust_n = r.state, r.thrust_n
             if r.forces is not None:
                 self.forces = r.forces
@@ -110,7 +161,7 @@ class Plant:
 
     def forces_under(self, inputs: PlantInputs) -> Forces:
         """The forces of the current state under ``inputs`` (e.g. the next command's)."""
-        return forces(self.state, inputs, self.airframe, self.environment)
+        return forces(self.state, inputs, self.airframe, self.environment, self.wind_sample)
 
     def record(self, inputs: PlantInputs | None = None) -> PlantRecord:
         """The ``fw_plant_state`` record now.
@@ -118,10 +169,11 @@ class Plant:
         With ``inputs``, the forces and thrust are those that ``inputs`` will apply from
         this state (the record of a period's start); without, those of the last step.
         """
+        wd = self.wind_sample
         if inputs is None:
-            return plant_record(self.state, self.forces, self.thrust_n, self.time_us)
+            return plant_record(self.state, self.forces, self.thrust_n, self.time_us, wd)
         applied = min(max(inputs.thrust_n, 0.0), self.airframe.thrust_max_n)
-        return plant_record(self.state, self.forces_under(inputs), applied, self.time_us)
+        return plant_record(self.state, self.forces_under(inputs), applied, self.time_us, wd)
 
     def drain_contacts(self) -> list[ContactEvent]:
         """The contact events since the last call, at their exact times."""

@@ -35,7 +35,6 @@ from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
-from fw_offboard.airframe import truth_of
 from fw_offboard.config import Config, ScenarioName, as_parameters
 from fw_offboard.logs.flight_log import FlightLogWriter
 from fw_offboard.logs.tlog import TlogWriter
@@ -144,9 +143,8 @@ class SimServer:
             cfg, airborne=airborne, params=dict(options.params), speed_factor=options.speed
         )
         self.codec = MavCodec(1, 1, options.signing_key)
-        self.plant = Plant(
-            truth_of(cfg.airframe, cfg.truth),
-            cfg.environment,
+        self.plant = Plant.for_config(
+            cfg,
             cfg.sim.physics_dt_s,
             initial_plant_state(cfg),
             held=self.shell.frozen,

@@ -32,7 +32,7 @@ ROOT = Path(__file__).resolve().parents[1]
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
-from fw_offboard.airframe import lift_drag_n, truth_of  # noqa: E402
+from fw_offboard.airframe import lift_drag_n  # noqa: E402
 from fw_offboard.config import Config  # noqa: E402
 from fw_offboard.links.mavlink import px4_check_attitude_target  # noqa: E402
 from fw_offboard.mavlink.adapter import MavCodec, message_id  # noqa: E402
@@ -82,9 +82,8 @@ class FakeAutopilot:
         self.port = self.sock.getsockname()[1]
         self.target = target
         self.codec = MavCodec(1, 1, opts.signing_key)
-        self.plant = Plant(
-            truth_of(self.cfg.airframe, self.cfg.truth),
-            self.cfg.environment,
+        self.plant = Plant.for_config(
+            self.cfg,
             opts.physics_dt_s,
             initial_plant_state(self.cfg),
         )

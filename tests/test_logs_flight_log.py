@@ -233,9 +233,10 @@ def test_csv_columns_and_values(tmp_path: Path) -> None:
     with open(tmp_path / "flight.csv", newline="") as f:
         header = next(csv.reader(f))
     assert header[:3] == ["timestamp", "x_m", "alt_m"]
-    assert header.index("pitch_accel_radps2") < header.index("phase")
+    assert header.index("pitch_accel_radps2") < header.index("wind_headwind_mps")
+    assert header.index("wind_updraft_mps") < header.index("phase")
     assert header[-1] == "thrust_saturated" and "timestamp" not in header[1:]
-    assert len(header) == 1 + 13 + 12
+    assert len(header) == 1 + 15 + 12
     rows = _csv(tmp_path / "flight.csv")
     assert [int(r["timestamp"]) for r in rows] == [T0 + DT * k for k in range(N)]
     assert [float(r["x_m"]) for r in rows] == [plant(k).x_m for k in range(N)]  # exact

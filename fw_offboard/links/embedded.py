@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-from fw_offboard.airframe import truth_of
 from fw_offboard.config import Config
 from fw_offboard.records import ContactEvent, EventRecord, PlantRecord
 from fw_offboard.state import Command, VehicleState
@@ -27,9 +26,8 @@ class EmbeddedLink:
     def __init__(self, cfg: Config, state: PlantState | None = None) -> None:
         self.cfg = cfg
         self.n_sub = cfg.sim.substeps
-        self.plant = Plant(
-            truth_of(cfg.airframe, cfg.truth),
-            cfg.environment,
+        self.plant = Plant.for_config(
+            cfg,
             cfg.sim.control_dt_s / self.n_sub,
             state or initial_plant_state(cfg),
         )

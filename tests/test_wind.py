@@ -1,0 +1,130 @@
+"""The air the plant flies in: Dryden statistics, the log profile, gusts, and the wind in
+the plant's airspeed, alpha and records."""
+
+import math
+
+import numpy as np
+import pytest
+
+from fw_offboard.config import Environment, load_config
+from fw_offboard.links.embedded import EmbeddedLink
+from fw_offboard.runner import run
+from sim_plant.dynamics import PlantInputs, PlantState, WindSample, forces
+from sim_plant.plant import Plant
+from sim_plant.wind import Dryden, gust_value, mean_headwind_mps
+
+FT = 0.3048
+
+
+@pytest.mark.parametrize("dt", [0.002, 0.01, 0.05])
+def test_dryden_sigmas_match_mil_f_8785c_at_any_step(dt):
+    n, h, v, w20 = 1000, 3.0, 10.0, 2.0  # below 10 ft: the 10 ft scales
+    rng = np.random.default_rng(7)
+    hs, vs = np.full(n, h), np.full(n, v)
+    d = Dryden(w20, 3.0, hs, vs, rng.standard_normal((n, 4)))
+    us, ws = [], []
+    for k in range(200):
+        u, w, _q = d.step(hs, vs, dt, rng.standard_normal((n, 4)))
+        if k % 50 == 49:
+            us.append(u)
+            ws.append(w)
+    sigma_w = 0.1 * w20  # MIL-F-8785C low altitude, h = 10 ft
+    sigma_u = sigma_w / (0.177 + 0.000823 * 10.0) ** 0.4
+    assert np.std(us) == pytest.approx(sigma_u, rel=0.05)
+    assert np.std(ws) == pytest.approx(sigma_w, rel=0.05)
+
+
+def test_dryden_correlation_time_is_the_filters():
+    """u_g is first order: its autocorrelation after one time constant is 1/e."""
+    n, h, v = 4000, 3.0, 10.0
+    length_u = 10.0 / (0.177 + 0.000823 * 10.0) ** 1.2 * FT
+    tau = length_u / v
+    rng = np.random.default_rng(3)
+    hs, vs = np.full(n, h), np.full(n, v)
+    d = Dryden(2.0, 3.0, hs, vs, rng.standard_normal((n, 4)))
+    u0, _, _ = d.step(hs, vs, 0.01, rng.standard_normal((n, 4)))
+    steps = round(tau / 0.05)
+    for _ in range(steps):
+        u1, _, _ = d.step(hs, vs, 0.05, rng.standard_normal((n, 4)))
+    rho = float(np.corrcoef(u0, u1)[0, 1])
+    assert rho == pytest.approx(math.exp(-steps * 0.05 / tau), abs=0.04)
+
+
+def test_log_profile_gives_w20_at_20_ft_and_holds_below_3_ft():
+    env = Environment(headwind_mps=6.0, wind_profile="log")
+    z0 = 0.15 * FT
+    assert mean_headwind_mps(env, 20 * FT) == pytest.approx(6.0)
+    expected_2m = 6.0 * math.log(2.0 / z0) / math.log(20 * FT / z0)
+    assert mean_headwind_mps(env, 2.0) == pytest.approx(expected_2m)
+    assert mean_headwind_mps(env, 0.0) == mean_headwind_mps(env, 3 * FT)
+    assert mean_headwind_mps(Environment(headwind_mps=6.0), 50.0) == 6.0
+
+
+def test_one_minus_cosine_shapes():
+    assert gust_value(0.0, 2.0, "pass") == 0.0
+    assert gust_value(2.0, 2.0, "pass") == pytest.approx(1.0)
+    assert gust_value(4.0, 2.0, "pass") == 0.0
+    assert gust_value(1.0, 2.0, "pass") == pytest.approx(0.5)
+    assert gust_value(2.0, 2.0, "hold") == 1.0 and gust_value(60.0, 2.0, "hold") == 1.0
+
+
+def test_airspeed_and_alpha_come_from_the_air_relative_velocity():
+    cfg = load_config()
+    af, env = cfg.airframe, cfg.environment
+    at_rest = PlantState()
+    f = forces(at_rest, PlantInputs(), af, env, WindSample(headwind_mps=2.0))
+    assert f.airspeed_mps == pytest.approx(2.0) and f.ground_speed_mps == 0.0
+    level = PlantState(alt_m=10.0, u_mps=5.0, on_ground=False)
+    f = forces(level, PlantInputs(), af, env, WindSample(updraft_mps=0.5))
+    assert f.alpha_rad == pytest.approx(math.atan2(0.5, 5.0))
+    assert f.airspeed_mps == pytest.approx(math.hypot(5.0, 0.5))
+
+
+def _landing(*sets: str):
+    cfg = load_config(sets=["scenario.name=landing", "scenario.landing_alt_m=6", *sets])
+    link = EmbeddedLink(cfg)
+    rows = []
+
+    class Rows:
+        def write_step(self, st, cmd, plant, law, /):
+            rows.append(plant)
+
+        def event(self, e):
+            pass
+
+        def flush(self):
+            pass
+
+    result = run(cfg, link, Rows())
+    return result, rows, cfg
+
+
+def test_a_gust_at_the_flare_starts_when_the_plant_descends_through_the_flare_height():
+    result, rows, cfg = _landing(
+        "environment.gust_vertical_mps=0.5",
+        "environment.gust_at=flare",
+        "environment.gust_length_s=1",
+    )
+    h_flare = cfg.reference.flare_height_m
+    first = next(r for r in rows if r.wind_updraft_mps > 0.0)
+    before = [r for r in rows if r.timestamp < first.timestamp]
+    assert all(r.wind_updraft_mps == 0.0 for r in before)
+    assert before[-1].alt_m > h_flare - 0.05 and first.alt_m <= h_flare
+    assert max(r.wind_updraft_mps for r in rows) == pytest.approx(0.5, abs=0.01)
+
+
+def test_turbulence_is_seeded_and_logged():
+    turb = ["environment.turbulence=dryden", "environment.w20_mps=2"]
+    a, rows_a, _ = _landing(*turb, "environment.seed=1")
+    b, rows_b, _ = _landing(*turb, "environment.seed=1")
+    c, _, _ = _landing(*turb, "environment.seed=2")
+    assert a.summary["touchdown_x_m"] == b.summary["touchdown_x_m"]
+    assert a.summary["touchdown_x_m"] != c.summary["touchdown_x_m"]
+    assert np.std([r.wind_headwind_mps for r in rows_a]) > 0.05
+    assert [r.wind_updraft_mps for r in rows_a] == [r.wind_updraft_mps for r in rows_b]
+
+
+def test_a_plant_in_calm_air_has_no_wind_model():
+    assert Plant.for_config(load_config(), 0.02).wind is None
+    windy = load_config(sets=["environment.turbulence=dryden", "environment.w20_mps=1"])
+    assert Plant.for_config(windy, 0.02).wind is not None
