@@ -129,6 +129,9 @@ def run(
     finally:
         for c in link.drain_contacts():
             summary.contact(c)
+        for e in link.drain_events():  # those of the last step (and a fault tally)
+            if log is not None:
+                log.event(e)
     result = summary.result(clock() - wall0)
     result["completed"] = completed
     result["end_reason"] = reason

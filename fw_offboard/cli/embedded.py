@@ -64,6 +64,7 @@ def fly_embedded(cfg: Config, out: Path, plots: bool) -> tuple[dict[str, Any], s
     """
     from fw_offboard.cli.progress import ProgressBar
     from fw_offboard.links.embedded import EmbeddedLink
+    from fw_offboard.links.faults import with_faults
     from fw_offboard.logs.atomic import LogWriteError
     from fw_offboard.logs.flight_log import FlightLogWriter
     from fw_offboard.runner import run
@@ -78,7 +79,7 @@ def fly_embedded(cfg: Config, out: Path, plots: bool) -> tuple[dict[str, Any], s
         print(f"fw-offboard: warning: logging degraded: {exc}; flying on", file=sys.stderr)
     bar = ProgressBar()
     try:
-        result = run(cfg, EmbeddedLink(cfg), log, progress=bar)
+        result = run(cfg, with_faults(EmbeddedLink(cfg), cfg), log, progress=bar)
     except BaseException:
         if log is not None:
             log.abort("run failed")

@@ -27,6 +27,7 @@ from fw_offboard.cli.options import add_connect_option, add_signing_key_option, 
 from fw_offboard.cli.runs import SCENARIOS, add_run_options, default_out_dir, summary_table
 from fw_offboard.config import Config, as_parameters
 from fw_offboard.links import LinkLost
+from fw_offboard.links.faults import with_faults
 from fw_offboard.links.mavlink import (
     DEFAULT_URL,
     LatencyRecorder,
@@ -202,7 +203,7 @@ def run_fly(
                 )
             except OSError as exc:  # never stop a flight for its logs
                 _err(f"warning: logging degraded: {exc}; flying on")
-        result = run(cfg, link, log)
+        result = run(cfg, with_faults(link, cfg), log)
         for e in link.drain_events():
             if log is not None:
                 log.event(e)

@@ -9,12 +9,16 @@ from fw_offboard.state import Command, VehicleState
 from sim_plant.dynamics import PlantInputs, PlantState
 from sim_plant.observe import initial_plant_state, vehicle_state
 from sim_plant.plant import Plant
+from sim_plant.state_errors import StateErrors
 
 
 class EmbeddedLink:
     """The plant in the same process: ``send`` holds the command for one control period.
 
     The control period is ``sim.substeps`` whole physics steps of ``sim.physics_dt_s``.
+    ``receive`` measures the plant through ``cfg.sensors``
+    (:class:`~sim_plant.state_errors.StateErrors`: noise, and latency to the physics step);
+    with both off the state is the plant's, measured perfectly.
 
     Parameters
     ----------
@@ -34,6 +38,8 @@ class EmbeddedLink:
             state or initial_plant_state(cfg),
         )
         self._record: PlantRecord | None = None
+        errors = StateErrors(cfg.sensors)
+        self.errors: StateErrors | None = errors if errors.active else None
 
     @property
     def state(self) -> PlantState:
@@ -41,9 +47,12 @@ class EmbeddedLink:
         return self.plant.state
 
     def receive(self) -> VehicleState:
-        """The plant's state now, measured perfectly."""
+        """The plant's state now as measured (``cfg.sensors``), stamped with the time now."""
         p = self.plant
-        return vehicle_state(p.state, p.forces, p.time_us)
+        if self.errors is None:
+            return vehicle_state(p.state, p.forces, p.time_us)
+        m = self.errors.measure(p.time_us, p.state, p.forces)
+        return vehicle_state(m.state, m.forces, p.time_us)
 
     def plant_record(self) -> PlantRecord | None:
         """Truth at the start of the last period, with the inputs applied over it.
@@ -54,9 +63,21 @@ class EmbeddedLink:
 
     def send(self, command: Command) -> None:
         """Apply ``command`` for one control period and advance the plant."""
-        inputs = PlantInputs(command.thrust_n, command.pitch_accel_radps2)
+        self._apply(PlantInputs(command.thrust_n, command.pitch_accel_radps2))
+
+    def hold(self) -> None:
+        """Advance one control period with the inputs in force (no command arrived)."""
+        self._apply(self.plant.inputs)
+
+    def _apply(self, inputs: PlantInputs) -> None:
         self._record = self.plant.record(inputs)
-        self.plant.run(inputs, self.n_sub)
+        errors, p = self.errors, self.plant
+        if errors is None or errors.latency_us == 0:
+            p.run(inputs, self.n_sub)
+            return
+        for _ in range(self.n_sub):  # the latency is to the physics step: keep every one
+            p.step(inputs)
+            errors.push(p.time_us, p.state, p.forces)
 
     def drain_contacts(self) -> list[ContactEvent]:
         """The lift-off, touchdown, stop and tail-strike events since the last call."""

@@ -34,6 +34,7 @@ from sim_plant.px4_shell.mode_machine import AUTO_LAND, OFFBOARD, Mode, ModeMach
 from sim_plant.px4_shell.outputs import SEV_INFO, EventLog, Outgoing, ShellCounters
 from sim_plant.px4_shell.params import ParamServer, land_detector_params, loop_gains
 from sim_plant.px4_shell.setpoint_filter import SetpointFilter
+from sim_plant.state_errors import ESTIMATED_STREAMS, StateErrors, estimated_input
 from sim_plant.telemetry import (
     MAV_LANDED_STATE_IN_AIR,
     MAV_LANDED_STATE_ON_GROUND,
@@ -101,6 +102,7 @@ class Px4Shell:
         self.land_params = land_detector_params(self.params)
         self.rates = StreamRates()
         self._builders = builders(self.home)
+        self.state_errors = StateErrors(cfg.sensors)  # the estimator's noise and latency
 
         self._log = EventLog()
         self.modes = ModeMachine(self._log, airborne=airborne)
@@ -427,11 +429,13 @@ class Px4Shell:
         """The streams due at ``now_us`` (call after :meth:`step` and :meth:`observe_plant`)."""
         if self._forces is None:
             return []
+        self.state_errors.push(now_us, self._plant, self._forces)  # every physics step
         due = self.rates.due(now_us)
         if not due:
             return []
         t = self._telemetry_input(now_us)
-        return [Outgoing(name, self._builders[name](t)) for name in due]
+        est = estimated_input(t, self.state_errors, due)
+        return [Outgoing(n, self._builders[n](est if n in ESTIMATED_STREAMS else t)) for n in due]
 
 
 _HANDLERS: dict[str, Callable[[Px4Shell, Message, int], list[Outgoing]]] = {

@@ -1,0 +1,194 @@
+"""What the law measures: noise and latency on the estimated state (``cfg.sensors``).
+
+The layer above the raw sensors of :mod:`sim_plant.sensors`: PX4's EKF2 outputs (the state
+the law is given) are smooth but not perfect, and old by the time the law gets them
+(``real-air.md`` section 4). :class:`StateErrors` turns the plant's truth, a
+(:class:`~sim_plant.dynamics.PlantState`, :class:`~sim_plant.dynamics.Forces`) pair, into
+that measurement, and both places that show the law a state use it: the embedded link
+(``fw_offboard.links.embedded``) and ``fw-sim``'s estimator streams (ATTITUDE,
+LOCAL_POSITION_NED, VFR_HUD, ...: :data:`ESTIMATED_STREAMS`). The HIL
+sensors keep their own raw-sensor noise (:class:`~sim_plant.sensors.GaussianErrors`):
+there PX4's own estimator makes the state.
+
+The model:
+
+- Latency: the measurement shown at time t is the truth of the newest physics step at or
+  before ``t - latency_s`` (a ring buffer of past truths in sim time; before the run has
+  that much history, its first truth).
+- Noise: additive white Gaussian noise, ``sigma x noise_scale``, on altitude, ground
+  speed, airspeed, pitch, pitch rate and climb rate, drawn in that order, six numbers per
+  measurement, from one ``np.random.default_rng(seed)``; none is drawn with
+  ``noise_scale = 0``. The airspeed reading is kept >= 0 (a pitot reads no negative speed).
+- Consistency: the body velocity (u, w) is the one of the noisy ground speed, climb rate
+  and pitch (``u = V_g cos th + h' sin th``, ``w = V_g sin th - h' cos th``, as the MAVLink
+  link derives it). alpha is the noisy pitch less the noisy air-relative path angle:
+  ``alpha' = th' - asin((V sin(th - alpha) + e_climb) / V')``, i.e. the truth's alpha moved
+  by the pitch error and the path-angle error (the latter 0 below 1 m/s of airspeed, where
+  a path angle means nothing). Position along the runway, the contact flag (a weight-on-
+  wheels switch) and the forces other than those named stay the truth.
+- Off (``noise_scale = 0`` and ``latency_s = 0``): :attr:`StateErrors.active` is False and
+  the callers skip the model, so a run is bit-identical to one without it.
+"""
+
+from __future__ import annotations
+
+import math
+import typing
+from collections import deque
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from fw_offboard.config import Sensors
+from sim_plant.dynamics import Forces, PlantState
+
+if typing.TYPE_CHECKING:
+    from sim_plant.telemetry import TelemetryInput
+
+#: Below this airspeed the path-angle part of the alpha error is left out.
+MIN_PATH_AIRSPEED_MPS = 1.0
+
+
+@dataclass(frozen=True, slots=True)
+class Measurement:
+    """The truth of one physics step (or what the law is shown of it).
+
+    Attributes
+    ----------
+    time_us : int
+        Sim time of the truth the measurement is of.
+    state : PlantState
+        The state (measured: noisy altitude, u, w, pitch and q).
+    forces : Forces
+        The forces at it (measured: noisy airspeed, alpha, climb rate and ground speed).
+    """
+
+    time_us: int
+    state: PlantState
+    forces: Forces
+
+
+def body_velocity(
+    ground_speed_mps: float, climb_rate_mps: float, pitch_rad: float
+) -> tuple[float, float]:
+    """Body (u, w) in FRD of an along-runway speed, a climb rate (up) and a pitch."""
+    c, s = math.cos(pitch_rad), math.sin(pitch_rad)
+    return ground_speed_mps * c + climb_rate_mps * s, ground_speed_mps * s - climb_rate_mps * c
+
+
+class StateErrors:
+    """Noise and latency of the measured state, seeded (see the module notes).
+
+    Feed it the truth at every physics step (:meth:`push`), and take the measurement when
+    the law (or a telemetry stream) needs one (:meth:`sample`); :meth:`measure` does both.
+
+    Parameters
+    ----------
+    sensors : Sensors
+        The ``[sensors]`` section: sigmas, ``noise_scale``, ``latency_s`` and ``seed``.
+    """
+
+    def __init__(self, sensors: Sensors) -> None:
+        self.sensors = sensors
+        self.latency_us = round(sensors.latency_s * 1e6)
+        k = sensors.noise_scale
+        self.sigmas = np.array(
+            [
+                sensors.alt_sigma_m,
+                sensors.speed_sigma_mps,
+                sensors.airspeed_sigma_mps,
+                sensors.pitch_sigma_rad,
+                sensors.q_sigma_radps,
+                sensors.climb_rate_sigma_mps,
+            ]
+        ) * max(k, 0.0)
+        self._rng = np.random.default_rng(sensors.seed)
+        self._buf: deque[Measurement] = deque()
+        #: Whether noise is added (``noise_scale > 0`` and some sigma > 0).
+        self.noisy = bool(np.any(self.sigmas > 0.0))
+        #: Whether the model changes anything (noise or latency on).
+        self.active = self.noisy or self.latency_us > 0
+
+    def push(self, time_us: int, state: PlantState, forces: Forces) -> None:
+        """Take the truth at ``time_us`` (a time already taken, or the model off: ignored)."""
+        buf = self._buf
+        if (buf and time_us <= buf[-1].time_us) or not self.active:
+            return
+        buf.append(Measurement(time_us, state, forces))
+        cut = time_us - self.latency_us
+        while len(buf) >= 2 and buf[1].time_us <= cut:  # keep the newest at or before the cut
+            buf.popleft()
+
+    def delayed(self, time_us: int) -> Measurement:
+        """The truth of the newest step at or before ``time_us - latency`` (noise-free)."""
+        if not self._buf:
+            raise ValueError("no truth pushed yet")
+        cut = time_us - self.latency_us
+        best = self._buf[0]
+        for m in self._buf:
+            if m.time_us > cut:
+                break
+            best = m
+        return best
+
+    def sample(self, time_us: int) -> Measurement:
+        """What is measured at ``time_us``: the delayed truth with fresh noise on it."""
+        m = self.delayed(time_us)
+        return self.noise(m) if self.noisy else m
+
+    def measure(self, time_us: int, state: PlantState, forces: Forces) -> Measurement:
+        """:meth:`push` the truth at ``time_us``, then :meth:`sample` at that time."""
+        self.push(time_us, state, forces)
+        return self.sample(time_us)
+
+    def noise(self, m: Measurement) -> Measurement:
+        """``m`` with one draw of the noise on it (six normals, in the documented order)."""
+        e_h, e_gs, e_v, e_th, e_q, e_c = (self._rng.standard_normal(6) * self.sigmas).tolist()
+        s, f = m.state, m.forces
+        pitch = s.pitch_rad + e_th
+        gs = f.ground_speed_mps + e_gs
+        climb = f.climb_rate_mps + e_c
+        v = max(f.airspeed_mps + e_v, 0.0)
+        u, w = body_velocity(gs, climb, pitch)
+        gamma = s.pitch_rad - f.alpha_rad  # the air-relative path angle of the truth
+        gamma_m = gamma
+        if v > MIN_PATH_AIRSPEED_MPS and f.airspeed_mps > MIN_PATH_AIRSPEED_MPS:
+            climb_air = f.airspeed_mps * math.sin(gamma) + e_c
+            gamma_m = math.asin(min(max(climb_air / v, -1.0), 1.0))
+        state = replace(
+            s, alt_m=s.alt_m + e_h, u_mps=u, w_mps=w, pitch_rad=pitch, q_radps=s.q_radps + e_q
+        )
+        forces = replace(
+            f,
+            airspeed_mps=v,
+            alpha_rad=pitch - gamma_m,
+            climb_rate_mps=climb,
+            ground_speed_mps=gs,
+        )
+        return Measurement(m.time_us, state, forces)
+
+
+#: fw-sim's streams that carry PX4's estimate of the state (EKF2 outputs): built from the
+#: measured state. The others, the raw sensors (HIGHRES_IMU) and the status, show the truth.
+ESTIMATED_STREAMS = frozenset(
+    {
+        "ATTITUDE",
+        "ATTITUDE_QUATERNION",
+        "LOCAL_POSITION_NED",
+        "GLOBAL_POSITION_INT",
+        "ALTITUDE",
+        "VFR_HUD",
+    }
+)
+
+
+def estimated_input(t: TelemetryInput, errors: StateErrors, due: list[str]) -> TelemetryInput:
+    """``t`` with the measured state in place of the truth, for :data:`ESTIMATED_STREAMS`.
+
+    One measurement (one draw of the noise) serves every estimated stream due at once; with
+    the errors off, or no such stream due, ``t`` itself (nothing drawn).
+    """
+    if not errors.active or ESTIMATED_STREAMS.isdisjoint(due):
+        return t
+    m = errors.sample(t.time_us)
+    return replace(t, plant=m.state, forces=m.forces)
