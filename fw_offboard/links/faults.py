@@ -251,7 +251,7 @@ class FaultyLink:
         self._outage_counts = (0, 0)
         self._received = False
         self._tally_us: int | None = None
-        self._tallied: tuple[int, ...] = ()
+        self._tallied = self.tally_key()  # no tally until something was injected
 
     # --- outages --------------------------------------------------------------------------
 
