@@ -28,6 +28,9 @@ Errors (the seam for noise, bias and, later, latency): the model's readings are 
 values (:class:`ImuReading`, :class:`GpsReading`); a :class:`SensorErrors` turns a reading
 into what the sensor reports, one reading at a time, so each sensor keeps its own rate.
 :class:`GaussianErrors` is the seeded white noise and constant bias of :class:`SensorNoise`.
+
+The layer above (``cfg.sensors``: noise and latency on the *estimated* state the law gets,
+in the embedded link and fw-sim's estimator streams) is :mod:`sim_plant.state_errors`.
 """
 
 from __future__ import annotations
