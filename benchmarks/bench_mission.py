@@ -32,7 +32,7 @@ def one_flight(tmp: Path, i: int) -> tuple[float, float, float]:
     result = run(cfg, EmbeddedLink(cfg), log)
     log.finish(result.summary)
     wall = time.perf_counter() - t0
-    return result.summary["sim_time_s"], wall, time.process_time() - c0
+    return result.summary.sim_time_s, wall, time.process_time() - c0
 
 
 def main() -> int:

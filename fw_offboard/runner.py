@@ -3,7 +3,15 @@
     link.receive() -> controller.step() -> link.send() -> log records
 
 The embedded run, a MAVLink flight against ``fw-sim`` and a flight against PX4 differ only
-in the link. Time is the link's (the autopilot's clock, in the state timestamps); the wall
+in the link. Every run ends judged (:mod:`fw_offboard.verdict`).
+
+Abort hook. A controller that stops deliberately and safely (a rejected take-off) sets
+``done`` and a non-empty ``abort_reason`` string: the run then ends with ``end_reason``
+``"aborted: <abort_reason>"``, not completed, and its verdict is ``aborted`` unless a safety
+criterion failed. A scenario flown to its end whose verdict is not ``success`` ends with
+``"<scenario> ended: <verdict> (<why>)"``, never ``"<scenario> complete"``.
+
+Time is the link's (the autopilot's clock, in the state timestamps); the wall
 clock is injected and used only to report speed and drive the progress bar.
 """
 
@@ -11,15 +19,16 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
-from typing import Any, Protocol
+from dataclasses import dataclass, replace
+from typing import Protocol
 
 from fw_offboard.config import Config
 from fw_offboard.controller import UnifiedController
 from fw_offboard.links import Link, LinkLost
 from fw_offboard.records import EventRecord, LawRecord, Phase, PlantRecord
 from fw_offboard.state import Command, VehicleState
-from fw_offboard.summary import SummaryBuilder
+from fw_offboard.summary import RunSummary, SummaryBuilder
+from fw_offboard.verdict import ABORTED_PREFIX
 
 #: How often the log is flushed to the OS (250 steps = 5 s of flight at 50 Hz).
 FLUSH_EVERY_STEPS = 250
@@ -50,9 +59,21 @@ class LogSink(Protocol):
 
 @dataclass(frozen=True, slots=True)
 class RunResult:
-    """A finished run: its summary figures, and why it ended."""
+    """A finished run: its summary figures and verdict, and why it ended.
 
-    summary: dict[str, Any]
+    Attributes
+    ----------
+    summary : RunSummary
+        The figures and the verdict.
+    steps : int
+        Control steps flown.
+    completed : bool
+        The scenario ran to its end.
+    reason : str
+        Why it ended (``summary.end_reason``).
+    """
+
+    summary: RunSummary
     steps: int
     completed: bool
     reason: str
@@ -110,7 +131,11 @@ def run(
             if log is not None and steps % FLUSH_EVERY_STEPS == 0:
                 log.flush()  # a killed process keeps everything up to here
             if controller.done:
-                reason, completed = f"{cfg.scenario.name} complete", True
+                aborted = getattr(controller, "abort_reason", None)  # the abort hook
+                if aborted:
+                    reason = f"{ABORTED_PREFIX}: {aborted}"
+                else:
+                    reason, completed = f"{cfg.scenario.name} complete", True
                 break
             if st.timestamp_us - t0 >= max_us:
                 break
@@ -129,7 +154,8 @@ def run(
     finally:
         for c in link.drain_contacts():
             summary.contact(c)
-    result = summary.result(clock() - wall0)
-    result["completed"] = completed
-    result["end_reason"] = reason
-    return RunResult(result, steps, completed, reason)
+    result = summary.result(clock() - wall0, completed=completed, end_reason=reason)
+    if completed and result.verdict != "success":  # "complete" would read as a success
+        why = f"{cfg.scenario.name} ended: {result.verdict} ({result.verdict_reason})"
+        result = replace(result, end_reason=why)
+    return RunResult(result, steps, completed, result.end_reason or reason)

@@ -42,7 +42,7 @@ from fw_offboard.logs.tlog import TlogWriter
 from fw_offboard.mavlink.adapter import MavCodec
 from fw_offboard.records import EventRecord
 from fw_offboard.state import Command
-from fw_offboard.summary import SummaryBuilder
+from fw_offboard.summary import PlantSideFigures, RunSummary, SummaryBuilder
 from sim_plant.dynamics import Forces, PlantState
 from sim_plant.log_server import LogServer
 from sim_plant.observe import initial_plant_state, vehicle_state
@@ -209,25 +209,30 @@ class SimServer:
                 self.tlog.abort()
                 self.tlog = None
 
-    def summary_dict(self, wall_time_s: float) -> dict[str, object]:
-        """``summary.json``: SummaryBuilder's figures from the plant truth, plus the shell's."""
-        s = self.summary.result(wall_time_s)
+    def run_summary(self, wall_time_s: float) -> RunSummary:
+        """``summary.json``: SummaryBuilder's figures from the plant truth, plus the shell's,
+        judged; the plant side's flight is complete once it stopped after a touchdown."""
         c, cs = self.shell.counters, self.codec.stats
-        s.update(
-            {
-                "side": "plant",
-                "stopped": self.stopped_after_touchdown,
-                "end_reason": self.finished_reason,
-                "offboard_losses": c.offboard_losses,
-                "setpoints_accepted": c.setpoints_accepted,
-                "setpoints_rejected": c.setpoints_rejected,
-                "setpoints_other_target": c.setpoints_other_target,
-                "signing_rejected": cs.bad_signature,
-                "bad_frames": cs.bad_frames,
-                "datagrams": self.stats.datagrams,
-            }
+        figures = PlantSideFigures(
+            stopped=self.stopped_after_touchdown,
+            offboard_losses=c.offboard_losses,
+            setpoints_accepted=c.setpoints_accepted,
+            setpoints_rejected=c.setpoints_rejected,
+            setpoints_other_target=c.setpoints_other_target,
+            signing_rejected=cs.bad_signature,
+            bad_frames=cs.bad_frames,
+            datagrams=self.stats.datagrams,
         )
-        return s
+        return self.summary.result(
+            wall_time_s,
+            completed=self.stopped_after_touchdown,
+            end_reason=self.finished_reason,
+            plant=figures,
+        )
+
+    def summary_dict(self, wall_time_s: float) -> dict[str, object]:
+        """`run_summary` as ``summary.json``'s dict."""
+        return self.run_summary(wall_time_s).as_dict()
 
     def close(self, wall_time_s: float) -> list[Path]:
         """Finish the logs; returns the files written."""
@@ -244,7 +249,7 @@ class SimServer:
                     f"signing: {self.codec.stats.bad_signature} unsigned/badly signed ignored",
                 )
             )
-            res = self.log.finish(self.summary_dict(wall_time_s))
+            res = self.log.finish(self.run_summary(wall_time_s))
             files += list(res.files)
             self.log = None
         if self.tlog is not None:

@@ -18,6 +18,7 @@ CORE = [
     "fw_offboard.controller",
     "fw_offboard.runner",
     "fw_offboard.summary",
+    "fw_offboard.verdict",
     "fw_offboard.records",
     "fw_offboard.state",
     "fw_offboard.links.embedded",

@@ -126,7 +126,7 @@ def test_mission_over_fw_sim_matches_embedded(tmp_path):
         assert check_csv(side / "flight.csv") > 1000
     # the same outcome as the embedded mission (same config), within stated tolerances
     cfg = load_config(sets=["scenario.name=mission"])
-    emb = run(cfg, EmbeddedLink(cfg)).summary
+    emb = run(cfg, EmbeddedLink(cfg)).summary.as_dict()
     tol = {
         "touchdown_sink_mps": 0.05,
         "touchdown_pitch_rad": 0.03,

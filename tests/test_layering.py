@@ -103,6 +103,7 @@ PURE = [
     "fw_offboard/phases.py",
     "fw_offboard/controller.py",
     "fw_offboard/summary.py",
+    "fw_offboard/verdict.py",
     "sim_plant/dynamics.py",
     "sim_plant/observe.py",
     "sim_plant/attitude_loop.py",

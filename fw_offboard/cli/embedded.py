@@ -1,8 +1,9 @@
 """``fw-offboard demo`` and ``fw-offboard sim SCENARIO``: fly in-process (the embedded plant).
 
 Both write ``flight.ulg``, ``flight.csv``, ``summary.json`` and the figures to ``--out``.
-Exit status: 0 completed, 1 not completed, 2 bad input (nothing written), 3 flown but
-logging degraded, 130 interrupted (logs closed properly).
+Exit status from the verdict (`fw_offboard.cli.runs.exit_status`, the README's table):
+0 success, 1 incomplete, 2 bad input (nothing written), 3 success but logging degraded,
+6 aborted, 7 unsafe, 130 interrupted (logs closed properly).
 """
 
 from __future__ import annotations
@@ -10,21 +11,26 @@ from __future__ import annotations
 import argparse
 import sys
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from fw_offboard.cli.runs import (
+    EXIT_DEGRADED,
+    EXIT_INTERRUPTED,
     SCENARIOS,
     Scenario,
     add_run_options,
     check_out_dir,
     default_out_dir,
+    exit_status,
     resolve_config,
     summary_table,
 )
 from fw_offboard.config import Config, as_parameters
 
-EXIT_DEGRADED = 3  # flown, but logging degraded (unwritable folder, full disk)
-EXIT_INTERRUPTED = 130  # SIGINT or SIGTERM: logs closed properly
+if TYPE_CHECKING:
+    from fw_offboard.summary import RunSummary
+
+__all__ = ["EXIT_DEGRADED", "EXIT_INTERRUPTED", "add_parsers", "fly_embedded", "run"]
 
 
 def add_parsers(sub: Any) -> None:
@@ -44,7 +50,7 @@ def add_parsers(sub: Any) -> None:
     sim.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
 
 
-def fly_embedded(cfg: Config, out: Path, plots: bool) -> tuple[dict[str, Any], str | None]:
+def fly_embedded(cfg: Config, out: Path, plots: bool) -> tuple[RunSummary, str | None]:
     """One embedded run with logs, summary and plots in ``out``.
 
     Parameters
@@ -59,7 +65,7 @@ def fly_embedded(cfg: Config, out: Path, plots: bool) -> tuple[dict[str, Any], s
     Returns
     -------
     tuple
-        The summary and, if logging degraded (unwritable folder, full disk), why: the
+        The judged summary and, if logging degraded (unwritable folder, full disk), why: the
         flight itself goes on without its logs.
     """
     from fw_offboard.cli.progress import ProgressBar
@@ -116,10 +122,9 @@ def run(args: argparse.Namespace) -> int:
     summary, degraded = fly_embedded(cfg, out, plots=not args.no_plots)
     print(summary_table(summary))
     print(f"  {'output':<22} {out}")
-    if summary.get("end_reason") == "interrupted":
+    interrupted = summary.end_reason == "interrupted"
+    if interrupted:
         print("fw-offboard: interrupted; logs closed", file=sys.stderr)
-        return EXIT_INTERRUPTED
     if degraded is not None:
         print(f"fw-offboard: warning: logging degraded: {degraded}", file=sys.stderr)
-        return EXIT_DEGRADED
-    return 0 if summary.get("completed") else 1
+    return exit_status(summary, interrupted=interrupted, degraded=degraded is not None)

@@ -7,10 +7,19 @@ scenario with the one runner loop (:func:`fw_offboard.runner.run`), and ends cle
 offboard-side ``flight.ulg``, ``flight.csv`` and ``summary.json`` (``FlightLogWriter``,
 side ``offboard``) and ``flight.tlog`` with every frame sent and received.
 
-Exit status: 0 done and ended cleanly; 1 time limit reached; 2 setup failed (no heartbeat,
-not a fixed wing, arming or OFFBOARD refused, bad key, cannot open the link); 3 link lost
-in flight (telemetry stale, autopilot left OFFBOARD: the one-line reason on stderr, the
-logs finished with ``end_reason``); 4 scenario done but the clean end was refused.
+The flight is judged as the embedded run is (:mod:`fw_offboard.verdict`), from the
+telemetry: the VehicleStates of the link and its contact events (the transitions of the
+on-ground flag). What telemetry cannot resolve is ``unknown``, never a pass: the touchdown
+sink when the samples around the contact are more than
+:data:`~fw_offboard.verdict.MAX_SINK_SAMPLE_GAP_S` apart. A flight with an unknown safety
+criterion is ``incomplete``, with the criterion named.
+
+Exit status (`fw_offboard.cli.runs.exit_status`, the README's table): 0 success and ended
+cleanly; 1 incomplete (time limit reached, or a safety figure unknown); 2 setup failed (no
+heartbeat, not a fixed wing, arming or OFFBOARD refused, bad key, cannot open the link); 4
+success but the clean end was refused; 5 link lost (telemetry stale, autopilot left
+OFFBOARD: the one-line reason on stderr, the logs finished with ``end_reason``); 6 aborted;
+7 unsafe; 130 interrupted.
 """
 
 from __future__ import annotations
@@ -24,7 +33,18 @@ from pathlib import Path
 from typing import Any
 
 from fw_offboard.cli.options import add_connect_option, add_signing_key_option, signing_key_from
-from fw_offboard.cli.runs import SCENARIOS, add_run_options, default_out_dir, summary_table
+from fw_offboard.cli.runs import (
+    EXIT_END_REFUSED,
+    EXIT_INCOMPLETE,
+    EXIT_INTERRUPTED,
+    EXIT_LINK_LOST,
+    EXIT_OK,
+    SCENARIOS,
+    add_run_options,
+    default_out_dir,
+    exit_status,
+    summary_table,
+)
 from fw_offboard.config import Config, as_parameters
 from fw_offboard.links import LinkLost
 from fw_offboard.links.mavlink import (
@@ -36,13 +56,22 @@ from fw_offboard.links.mavlink import (
     px4_mode_name,
 )
 from fw_offboard.mavlink.adapter import SigningKeyError
+from fw_offboard.summary import LinkFigures, RunSummary
+from fw_offboard.verdict import judged
 
-EXIT_OK = 0
-EXIT_INCOMPLETE = 1
-EXIT_SETUP = 2
-EXIT_LINK_LOST = 3
-EXIT_END_REFUSED = 4
+EXIT_SETUP = 2  # setup failed: nothing flown (as a usage error)
 TLOG_NAME = "flight.tlog"
+
+__all__ = [
+    "EXIT_END_REFUSED",
+    "EXIT_INCOMPLETE",
+    "EXIT_LINK_LOST",
+    "EXIT_OK",
+    "EXIT_SETUP",
+    "add_arguments",
+    "add_parser",
+    "run_fly",
+]
 
 
 def add_parser(sub: Any) -> None:
@@ -206,19 +235,20 @@ def run_fly(
         for e in link.drain_events():
             if log is not None:
                 log.event(e)
-        status = EXIT_OK if result.completed else EXIT_INCOMPLETE
         clean_end: str | None = None
-        if link.lost_reason is not None:
-            status = EXIT_LINK_LOST
-        elif result.reason == "interrupted":
-            status = 130
-        elif result.completed:
+        end_refused = False
+        if link.lost_reason is None and result.completed:
             try:
                 clean_end = link.finish()
             except (MavlinkError, LinkLost) as exc:
-                clean_end = f"failed: {exc}"
-                status = EXIT_END_REFUSED
-        summary = _summary(result.summary, link, url, clean_end)
+                clean_end, end_refused = f"failed: {exc}", True
+        summary = _summary(result.summary, cfg, link, url, clean_end)
+        status = exit_status(
+            summary,
+            interrupted=result.reason == "interrupted",
+            link_lost=link.lost_reason is not None,
+            end_refused=end_refused,
+        )
         if log is not None:
             for e in link.drain_events():
                 log.event(e)
@@ -226,7 +256,7 @@ def run_fly(
             log = None
         if link.lost_reason is not None:
             _err(f"link lost: {link.lost_reason} ({link.safe_action})")
-        elif status == EXIT_END_REFUSED:
+        elif end_refused:
             _err(f"clean end refused: {clean_end}")
         _print_result(summary)
         return status
@@ -235,7 +265,7 @@ def run_fly(
         if log is not None:
             log.abort("interrupted")
             log = None
-        return 130
+        return EXIT_INTERRUPTED
     finally:
         if log is not None:
             log.abort("run failed")
@@ -255,36 +285,33 @@ def _discard(tlog: Any, out: Path | None, created: bool) -> None:
 
 
 def _summary(
-    base: dict[str, Any], link: MavlinkLink, url: str, clean_end: str | None
-) -> dict[str, Any]:
-    s = dict(base)
+    base: RunSummary, cfg: Config, link: MavlinkLink, url: str, clean_end: str | None
+) -> RunSummary:
+    """The runner's summary with the link's figures, judged again (a lost link is the end)."""
     st = link.stats
     span_s = None
     if st.first_setpoint_time_ms is not None and st.last_setpoint_time_ms is not None:
         span_s = (st.last_setpoint_time_ms - st.first_setpoint_time_ms) * 1e-3
-    s.update(
-        {
-            "link_url": url,
-            "setpoint_mode": link.mode,
-            "setpoint_rate_hz": link.rate_hz,
-            "setpoints_sent": st.setpoints_sent,
-            "setpoint_rate_measured_hz": (
-                (st.setpoints_sent - 1) / span_s if span_s and st.setpoints_sent > 1 else None
-            ),
-            "autopilot_speed_factor": st.speed_factor,
-            "link_lost_reason": link.lost_reason,
-            "safe_action": link.safe_action,
-            "clean_end": clean_end,
-            "signed": link.codec.signing,
-            "rejected_unsigned_in": link.codec.stats.bad_signature,
-        }
+    figures = LinkFigures(
+        link_url=url,
+        setpoint_mode=link.mode,
+        setpoint_rate_hz=link.rate_hz,
+        setpoints_sent=st.setpoints_sent,
+        setpoint_rate_measured_hz=(
+            (st.setpoints_sent - 1) / span_s if span_s and st.setpoints_sent > 1 else None
+        ),
+        autopilot_speed_factor=st.speed_factor,
+        link_lost_reason=link.lost_reason,
+        safe_action=link.safe_action,
+        clean_end=clean_end,
+        signed=link.codec.signing,
+        rejected_unsigned_in=link.codec.stats.bad_signature,
     )
-    if link.lost_reason is not None:
-        s["end_reason"] = link.lost_reason
-    return s
+    end = link.lost_reason if link.lost_reason is not None else base.end_reason
+    return judged(replace(base, link=figures, end_reason=end), cfg)
 
 
-def _print_result(s: dict[str, Any]) -> None:
+def _print_result(s: RunSummary) -> None:
     print(summary_table(s), flush=True)
-    if s.get("clean_end"):
-        print(f"  {'clean end':<22} {s['clean_end']}", flush=True)
+    if s.link is not None and s.link.clean_end:
+        print(f"  {'clean end':<22} {s.link.clean_end}", flush=True)

@@ -28,15 +28,16 @@ class ProgressBar:
 
     def __init__(
         self,
-        stream: TextIO = sys.stderr,
+        stream: TextIO | None = None,
         *,
         amount: Callable[[float, float], str] = sim_seconds,
         delay_s: float = 1.0,
         interval_s: float = 0.2,
         force: bool = False,
     ) -> None:
-        self.stream = stream
-        self.enabled = force or stream.isatty()
+        # stderr as it is now, not when this module was imported (a test may swap it)
+        self.stream = stream if stream is not None else sys.stderr
+        self.enabled = force or self.stream.isatty()
         self.amount = amount
         self.start = time.monotonic()
         self.last = 0.0

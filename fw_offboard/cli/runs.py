@@ -1,5 +1,17 @@
 """What the flying commands (``demo``, ``sim``, ``fly``) share: their options, the
-configuration (with ``--paper``), the output folder and the summary table."""
+configuration (with ``--paper``), the output folder, the summary table and the exit status.
+
+Exit status (the README's table): the verdict first, then what refines it.
+
+- 0 ``success``; 3 ``success`` but logging degraded; 4 (``fly``) ``success`` but the clean
+  end was refused;
+- 1 ``incomplete`` (time limit, or a safety figure that could not be known); 5 (``fly``)
+  ``incomplete`` because the link was lost; 130 ``incomplete``: interrupted (logs closed);
+- 6 ``aborted``: a deliberate, safe stop (a rejected take-off);
+- 7 ``unsafe``: a safety criterion failed; whatever else happened, such a flight never
+  exits 0 nor any of the codes above;
+- 2 bad input or setup failed: nothing flown (`fw_offboard.cli.options.EXIT_USAGE`).
+"""
 
 from __future__ import annotations
 
@@ -7,10 +19,22 @@ import argparse
 import datetime as _dt
 from dataclasses import replace
 from pathlib import Path
-from typing import Any, Literal
+from typing import TYPE_CHECKING, Literal
 
 from fw_offboard.cli.options import UsageError, add_config_options, add_out_option, config_from_args
 from fw_offboard.config import Config, paper_config
+
+if TYPE_CHECKING:  # the summary loads the product; the parsers need none of it
+    from fw_offboard.summary import RunSummary
+
+EXIT_OK = 0  # success
+EXIT_INCOMPLETE = 1  # time limit, or a safety figure unknown
+EXIT_DEGRADED = 3  # success, but logging degraded (unwritable folder, full disk)
+EXIT_END_REFUSED = 4  # fly: success, but the clean end was refused
+EXIT_LINK_LOST = 5  # fly: incomplete, the link was lost in flight
+EXIT_ABORTED = 6  # a deliberate, safe stop
+EXIT_UNSAFE = 7  # a safety criterion failed
+EXIT_INTERRUPTED = 130  # SIGINT or SIGTERM: logs closed properly
 
 Scenario = Literal["takeoff", "landing", "mission"]
 SCENARIOS: tuple[Scenario, ...] = ("takeoff", "landing", "mission")
@@ -87,6 +111,38 @@ def check_out_dir(out: Path) -> None:
         raise UsageError(f"--out {out}: already holds a run (flight files); choose another folder")
 
 
+def exit_status(
+    s: RunSummary,
+    *,
+    interrupted: bool = False,
+    link_lost: bool = False,
+    degraded: bool = False,
+    end_refused: bool = False,
+) -> int:
+    """The exit status of a flown run (module notes): the verdict, then what refines it.
+
+    Parameters
+    ----------
+    s
+        The judged summary.
+    interrupted, link_lost
+        Why an ``incomplete`` run ended (interrupted wins).
+    degraded, end_refused
+        What went wrong around a ``success`` (the refused end wins).
+    """
+    if s.verdict == "unsafe":
+        return EXIT_UNSAFE
+    if s.verdict == "aborted":
+        return EXIT_ABORTED
+    if s.verdict == "incomplete":
+        if interrupted:
+            return EXIT_INTERRUPTED
+        return EXIT_LINK_LOST if link_lost else EXIT_INCOMPLETE
+    if end_refused:
+        return EXIT_END_REFUSED
+    return EXIT_DEGRADED if degraded else EXIT_OK
+
+
 _TABLE: tuple[tuple[str, str, str], ...] = (
     ("scenario", "scenario", "{}"),
     ("sim time", "sim_time_s", "{:.1f} s"),
@@ -94,6 +150,7 @@ _TABLE: tuple[tuple[str, str, str], ...] = (
     ("lift-off airspeed", "liftoff_airspeed_mps", "{:.2f} m/s"),
     ("lift-off distance", "liftoff_distance_m", "{:.1f} m"),
     ("max pitch on ground", "max_pitch_on_ground_rad", "{:.3f} rad"),
+    ("take-off re-contacts", "takeoff_recontacts", "{}"),
     ("altitude hold error", "alt_hold_error_max_m", "{:.3f} m"),
     ("touchdown sink", "touchdown_sink_mps", "{:.3f} m/s"),
     ("touchdown pitch", "touchdown_pitch_rad", "{:.3f} rad"),
@@ -109,23 +166,29 @@ _TABLE: tuple[tuple[str, str, str], ...] = (
 )
 
 
-def summary_table(s: dict[str, Any]) -> str:
-    """The short summary table printed after a run.
+def summary_table(s: RunSummary) -> str:
+    """The short summary table printed after a run: the figures, then the verdict with the
+    criteria that failed or could not be judged.
 
     Parameters
     ----------
     s
-        The run's summary (absent or None figures are left out).
+        The run's summary (None figures are left out).
     """
     lines = []
     for label, key, fmt in _TABLE:
         if not key:
-            vals = [s.get(k) for k in ("rms_e1", "rms_e2", "rms_e3")]
-            if all(v is not None for v in vals):
+            vals = [s.rms_e1, s.rms_e2, s.rms_e3]
+            if vals[0] is not None and vals[1] is not None and vals[2] is not None:
                 lines.append(f"  {label:<22} {vals[0]:.3g} / {vals[1]:.3g} / {vals[2]:.3g}")
             continue
-        value = s.get(key)
+        value = getattr(s, key)
         if value is None:
             continue
         lines.append(f"  {label:<22} {fmt.format(value)}")
+    lines.append(f"  {'verdict':<22} {s.verdict}: {s.verdict_reason}")
+    for label, crits in (("failed", s.failed_criteria), ("unknown", s.unknown_criteria)):
+        for c in crits:
+            note = f": {c.note}" if c.note else ""
+            lines.append(f"  {label:<22} {c.describe()}{note}")
     return "\n".join(lines)

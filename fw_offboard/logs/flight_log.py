@@ -23,6 +23,7 @@ from dataclasses import dataclass, fields
 from operator import attrgetter
 from pathlib import Path
 from types import TracebackType
+from typing import Protocol
 
 from fw_offboard.logs import px4_topics as px4
 from fw_offboard.logs.atomic import LogWriteError, atomic_write_text, part_path
@@ -100,6 +101,14 @@ class FlightLogResult:
     complete: bool
     files: tuple[Path, ...]
     degraded_reason: str | None
+
+
+class SummaryLike(Protocol):
+    """A typed summary (:class:`~fw_offboard.summary.RunSummary`): its JSON form."""
+
+    def as_dict(self) -> Mapping[str, object]:
+        """The ``summary.json`` content."""
+        ...
 
 
 def _jsonable(value: object) -> object:
@@ -337,8 +346,11 @@ class FlightLogWriter:
         except OSError as exc:
             self._degrade(exc)
 
-    def finish(self, summary: Mapping[str, object]) -> FlightLogResult:
+    def finish(self, summary: SummaryLike | Mapping[str, object]) -> FlightLogResult:
         """Close the logs under their final names and write ``summary.json``.
+
+        ``summary`` is a :class:`~fw_offboard.summary.RunSummary` (written from its
+        ``as_dict()``) or, for tools without one (``fw-hil``), a mapping.
 
         Non-finite floats in `summary` become null. If logging degraded, the logs stay
         ``.part`` and the summary gets a ``log_degraded_reason`` entry. Never raises OSError.
@@ -353,7 +365,7 @@ class FlightLogWriter:
         """
         if self._closed:
             raise RuntimeError(f"flight log {self.out_dir} already closed")
-        data = _jsonable(dict(summary))
+        data = _jsonable(dict(summary if isinstance(summary, Mapping) else summary.as_dict()))
         if not self.degraded:
             try:
                 self._ulog.close()
