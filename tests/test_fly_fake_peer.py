@@ -1,7 +1,7 @@
 """``fw-offboard fly`` against the in-process fake PX4 peer (tests/fly_fake_autopilot.py).
 
 Covers: no heartbeat -> clear error and exit 2, a non-fixed-wing refused, leaving OFFBOARD and
-stale telemetry -> LinkLost with the reason, the safe action and exit 3 (logs finished),
+stale telemetry -> LinkLost with the reason, the safe action and exit 5 (logs finished),
 signing, and a full take-off with --out.
 """
 
