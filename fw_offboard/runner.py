@@ -9,7 +9,7 @@ Abort hook. A controller that stops deliberately and safely (a rejected take-off
 ``done`` and a non-empty ``abort_reason`` string: the run then ends with ``end_reason``
 ``"aborted: <abort_reason>"``, not completed, and its verdict is ``aborted`` unless a safety
 criterion failed. A scenario flown to its end whose verdict is not ``success`` ends with
-``"<scenario> ended: <verdict> (<why>)"``, never ``"<scenario> complete"``.
+``"<scenario> ended: <verdict>"``, never ``"<scenario> complete"``.
 
 Time is the link's (the autopilot's clock, in the state timestamps); the wall
 clock is injected and used only to report speed and drive the progress bar.
@@ -156,6 +156,6 @@ def run(
             summary.contact(c)
     result = summary.result(clock() - wall0, completed=completed, end_reason=reason)
     if completed and result.verdict != "success":  # "complete" would read as a success
-        why = f"{cfg.scenario.name} ended: {result.verdict} ({result.verdict_reason})"
+        why = f"{cfg.scenario.name} ended: {result.verdict}"  # the verdict line says why
         result = replace(result, end_reason=why)
     return RunResult(result, steps, completed, result.end_reason or reason)
