@@ -118,8 +118,8 @@ def test_turbulence_is_seeded_and_logged():
     a, rows_a, _ = _landing(*turb, "environment.seed=1")
     b, rows_b, _ = _landing(*turb, "environment.seed=1")
     c, _, _ = _landing(*turb, "environment.seed=2")
-    assert a.summary["touchdown_x_m"] == b.summary["touchdown_x_m"]
-    assert a.summary["touchdown_x_m"] != c.summary["touchdown_x_m"]
+    assert a.summary.touchdown_x_m == b.summary.touchdown_x_m
+    assert a.summary.touchdown_x_m != c.summary.touchdown_x_m
     assert np.std([r.wind_headwind_mps for r in rows_a]) > 0.05
     assert [r.wind_updraft_mps for r in rows_a] == [r.wind_updraft_mps for r in rows_b]
 
