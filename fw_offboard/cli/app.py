@@ -1,4 +1,4 @@
-"""The ``fw-offboard`` parser and dispatch: ``demo``, ``sim``, ``fly`` and ``log``.
+"""The ``fw-offboard`` parser and dispatch: ``demo``, ``sim``, ``fly``, ``log``, ``campaign``.
 
 Thin edge: argument parsing, files and messages live here and in the command modules; the
 work is the runner's. Every bad input is a one-line error on stderr and a non-zero exit,
@@ -12,7 +12,7 @@ import signal
 import sys
 
 from fw_offboard import __version__
-from fw_offboard.cli import embedded, fly, log
+from fw_offboard.cli import campaign, embedded, fly, log
 from fw_offboard.cli.options import EXIT_USAGE, UsageError, usage_error
 from fw_offboard.cli.runs import resolve_config
 from fw_offboard.config import ConfigError
@@ -31,6 +31,7 @@ def build_parser() -> argparse.ArgumentParser:
     embedded.add_parsers(sub)
     fly.add_parser(sub)
     log.add_subparser(sub)
+    campaign.add_parser(sub)
     return parser
 
 
@@ -63,6 +64,8 @@ def _dispatch(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
             return fly.run_fly(args, resolve_config(args, args.scenario))
         if args.command == "log":
             return log.run(args)
+        if args.command == "campaign":
+            return campaign.run(args)
     except (ConfigError, UsageError, OSError) as exc:
         return usage_error(PROG, exc)
     except KeyboardInterrupt:
