@@ -159,7 +159,7 @@ def run_dask(client: Any, spec: CampaignSpec, work: list[list[int]], on_batch: O
     ]
     batch_of = {f.key: b for f, b in zip(futures, work, strict=True)}
     try:
-        for fut in as_completed(futures):
+        for fut in as_completed(futures, loop=client.loop):
             batch = batch_of[fut.key]
             try:
                 rows, wall = fut.result()
