@@ -270,3 +270,13 @@ def test_wilson_interval():
     assert lo == pytest.approx(0.98457, abs=1e-4) and hi == pytest.approx(0.99358, abs=1e-4)
     assert wilson_interval(0, 0) == (0.0, 1.0)
     assert wilson_interval(10, 10)[1] == 1.0
+
+
+@pytest.mark.parametrize(
+    "path", sorted((ROOT / "examples" / "campaigns").glob("*.toml")), ids=lambda p: p.stem
+)
+def test_shipped_specs_are_valid(path):
+    from fw_offboard.campaign.spec import read_spec
+
+    spec = read_spec(path)
+    assert spec.n >= 1 and spec.name == path.stem

@@ -1,0 +1,110 @@
+"""Throughput of ``fw-offboard campaign`` on dispersed demo missions, against the scalar loop.
+
+A campaign of N demo missions (airframe mismatch, mean wind and Dryden turbulence with a seed
+per run) runs on the local process pool; the same missions' first few are flown one by one
+in this process (the scalar loop). Reported: runs/s, aggregate x real time, peak memory
+(this process and the worker processes, ``resource.getrusage``), the per-core ratio to the
+scalar loop, and with ``--scaling`` the same for N = 1, 100, 1000.
+
+This tool flies each mission through the single-flight path; it has no batch engine, so it
+scales with cores, not with N: issue 10's target (10,000 missions in 120 s on 2 cores) is
+not expected to be met by it.
+
+Run: ``python benchmarks/bench_campaign.py [--n 200] [--workers K] [--scaling]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import resource
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+from fw_offboard.campaign.batches import fly_run
+from fw_offboard.campaign.driver import Execution, run_campaign
+from fw_offboard.campaign.executors import default_workers
+from fw_offboard.campaign.spec import base_config, parse_spec
+
+SPEC = {
+    "campaign": {"name": "bench", "scenario": "mission", "seed": 10},
+    "base": {"environment": {"wind_profile": "log", "turbulence": "dryden"}},
+    "dispersions": {
+        "truth.mass_kg": {"dist": "uniform", "lo": 2.7, "hi": 3.3},
+        "truth.cd0": {"dist": "uniform", "lo": 0.035, "hi": 0.05},
+        "environment.headwind_mps": {"dist": "uniform", "lo": 0.0, "hi": 2.0},
+        "environment.w20_mps": {"dist": "uniform", "lo": 0.0, "hi": 1.0},
+        "environment.seed": "seed",
+    },
+}
+TARGET_N, TARGET_S = 10_000, 120.0
+
+
+def _peak_mb() -> tuple[float, float]:
+    """Peak resident memory of this process and of its largest finished child, MB."""
+    me = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    kids = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
+    return me, kids
+
+
+def campaign(n: int, workers: int, tmp: Path) -> dict[str, float]:
+    """One campaign of ``n`` missions; its wall time, rate and aggregate speed-up."""
+    spec = parse_spec(SPEC, n=n)
+    t0 = time.perf_counter()
+    out = run_campaign(spec, tmp / f"n{n}", Execution(workers=workers))
+    wall = time.perf_counter() - t0
+    sim = sum(float(r["sim_time_s"]) for r in out.rows)
+    return {"n": n, "wall_s": wall, "runs_per_s": n / wall, "x_real_time": sim / wall}
+
+
+def scalar(n: int) -> dict[str, float]:
+    """The first ``n`` of the same missions flown one by one in this process."""
+    spec = parse_spec(SPEC, n=n)
+    base = base_config(spec)
+    t0 = time.perf_counter()
+    sim = 0.0
+    for k in range(n):
+        row, _ = fly_run(spec, k, base)
+        sim += float(row["sim_time_s"])
+    wall = time.perf_counter() - t0
+    return {"n": n, "wall_s": wall, "runs_per_s": n / wall, "x_real_time": sim / wall}
+
+
+def _line(label: str, r: dict[str, float]) -> str:
+    return (
+        f"  {label:<26} N={r['n']:<6.0f} {r['wall_s']:8.2f} s  {r['runs_per_s']:7.2f} runs/s  "
+        f"{r['x_real_time']:8.0f}x real time"
+    )
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--n", type=int, default=200, help="missions in the campaign")
+    ap.add_argument("--workers", type=int, default=default_workers())
+    ap.add_argument("--sample", type=int, default=10, help="missions of the scalar loop")
+    ap.add_argument("--scaling", action="store_true", help="also N = 1, 100, 1000")
+    args = ap.parse_args()
+    print(f"dispersed demo missions, {args.workers} worker processes")
+    ref = scalar(args.sample)
+    print(_line("scalar loop (1 core)", ref))
+    with tempfile.TemporaryDirectory() as d:
+        tmp = Path(d)
+        sizes = sorted({1, 100, 1000, args.n}) if args.scaling else [args.n]
+        results = {n: campaign(n, args.workers, tmp) for n in sizes}
+    for n in sizes:
+        print(_line("campaign", results[n]))
+    main_r = results[args.n]
+    per_core = main_r["runs_per_s"] / args.workers / ref["runs_per_s"]
+    me, kids = _peak_mb()
+    print(f"  per core vs the scalar loop: {per_core:.2f}x  (issue 10 asks >= 50x)")
+    print(
+        f"  10,000 missions at this rate: {TARGET_N / main_r['runs_per_s']:.0f} s "
+        f"(issue 10 asks <= {TARGET_S:.0f} s, >= 8000x real time in aggregate)"
+    )
+    print(f"  peak memory: this process {me:.0f} MB, largest worker {kids:.0f} MB (<= 2 GB)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
