@@ -280,3 +280,17 @@ def test_shipped_specs_are_valid(path):
 
     spec = read_spec(path)
     assert spec.n >= 1 and spec.name == path.stem
+
+
+@pytest.mark.parametrize(
+    "modname",
+    [
+        f"fw_offboard.campaign.{m}"
+        for m in ("spec", "draws", "batches", "executors", "store", "stats", "report", "driver")
+    ]
+    + ["fw_offboard.cli.campaign"],
+)
+def test_campaign_api_is_documented(modname):
+    from tests import test_docstrings
+
+    test_docstrings.test_public_api_is_documented(modname)
