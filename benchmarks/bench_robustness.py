@@ -155,9 +155,8 @@ def report(name: str, rows: list[dict[str, object]], wall_s: float) -> None:
     k = verdicts.get("success", 0)
     lo, hi = wilson(k, n)
     print(f"== {name}: n={n}, {wall_s:.0f} s wall")
-    print(
-        f"   success {k}/{n} = {100 * k / max(n, 1):.1f} % (Wilson 95 %: {100 * lo:.1f}-{100 * hi:.1f} %)"
-    )
+    rate = 100 * k / max(n, 1)
+    print(f"   success {k}/{n} = {rate:.1f} % (Wilson 95 %: {100 * lo:.1f}-{100 * hi:.1f} %)")
     print(f"   verdicts {dict(verdicts)}")
     for key in ("touchdown_sink_mps", "touchdown_miss_m"):
         vals = np.array([r[key] for r in rows if r.get(key) is not None], dtype=float)

@@ -170,7 +170,7 @@ def _campaign_row(out: Path, run: int) -> dict[str, Any] | None:
 
 
 def _replay(args: argparse.Namespace) -> int:
-    from fw_offboard.campaign.batches import figures, summary_row, verdict_of
+    from fw_offboard.campaign.batches import figures, summary_row
     from fw_offboard.campaign.driver import replay_config
     from fw_offboard.cli.embedded import EXIT_DEGRADED, fly_embedded
     from fw_offboard.cli.runs import check_out_dir, summary_table
@@ -179,8 +179,7 @@ def _replay(args: argparse.Namespace) -> int:
     check_out_dir(args.out)
     summary, degraded = fly_embedded(cfg, args.out, plots=not args.no_plots)
     fig = figures(summary)
-    print(summary_table(fig))
-    print(f"  {'verdict':<22} {verdict_of(fig)}")
+    print(summary_table(summary))
     print(f"  {'output':<22} {args.out}")
     row = _campaign_row(args.dir, args.run)
     if row is not None:
