@@ -204,7 +204,9 @@ class Reference:
     vlof_frac: float = 1.15
     v2_frac: float = 1.2
     vref_frac: float = 1.3
-    vtd_frac: float = 1.1
+    #: Touchdown speed: 1.25 V_stall keeps the flare's alpha well below the stall in
+    #: turbulence (the paper's 1.1 leaves about 0.04 rad; ``real-air.md`` section 8).
+    vtd_frac: float = 1.25
     speed_tau_s: float = 1.0
     accel_max_mps2: float = 1.5
     decel_max_mps2: float = 0.4
@@ -215,10 +217,22 @@ class Reference:
     pitch_min_rad: float = -0.15
     pitch_max_rad: float = 0.30
     alpha_max_rad: float = 0.16
+    #: Kept below the law's model stall angle by at least this (a gust increment).
+    stall_alpha_margin_rad: float = 0.04
     climb_rate_mps: float = 1.0
     sink_rate_max_mps: float = 1.5
     alt_gain_per_s: float = 0.6
     climb_rate_gain_radpmps: float = 0.08
+    #: Integral of the climb-rate error into pitch (the trim the model gets wrong), and its
+    #: limit (anti-windup).
+    climb_rate_integral_gain_radpm: float = 0.15
+    trim_integral_limit_rad: float = 0.08
+    #: In the approach and flare: airspeed added per m/s of sink beyond the command, up to
+    #: the approach speed (thrust for the flight path when the energy runs short).
+    flare_energy_gain_s: float = 2.0
+    #: Lift dump at touchdown: thrust idle and the nose brought down by a critically damped
+    #: pitch reference of this natural frequency (faster than the flight one).
+    derotate_omega_radps: float = 5.0
     glide_angle_rad: float = 0.0873
     flare_height_m: float = 1.2
     flare_sink_mps: float = 0.15
@@ -239,6 +253,30 @@ class Phases:
     climb_capture_m: float = 1.0
     stop_speed_mps: float = 0.05
     derotate_pitch_rad: float = 0.01
+    #: Phase decisions read the measured state through a first-order filter of this time
+    #: constant (one noisy sample does not change the phase).
+    decision_filter_s: float = 0.2
+    #: No lift-off yet at rotation speed: the speed target keeps rising at this rate, up to
+    #: ``rotation_speed_max_frac`` x V_stall.
+    rotation_speed_ramp_mps2: float = 0.3
+    rotation_speed_max_frac: float = 1.45
+    #: Rejected take-off: no lift-off while the runway left is less than the stop distance
+    #: at friction-only deceleration plus this margin, or after this long rolling.
+    abort_margin_m: float = 30.0
+    max_takeoff_roll_s: float = 90.0
+    #: Unstable approach below ``go_around_gate_m``: off the glide path by more than
+    #: ``path_tolerance_m``, airspeed under ``min_airspeed_frac`` x V_stall, or sinking faster
+    #: than ``reference.sink_rate_max_mps`` + ``sink_excess_mps``. Then a go-around to
+    #: ``scenario.target_alt_m`` and a new approach, at most ``max_go_arounds`` times; past
+    #: that, or when the aircraft makes no headway (ground speed under ``min_headway_mps`` for
+    #: ``no_headway_s``), the approach is abandoned and the aircraft holds: verdict aborted.
+    go_around_gate_m: float = 15.0
+    path_tolerance_m: float = 3.0
+    min_airspeed_frac: float = 1.1
+    sink_excess_mps: float = 0.5
+    max_go_arounds: int = 2
+    min_headway_mps: float = 1.0
+    no_headway_s: float = 15.0
 
 
 @dataclass(frozen=True, slots=True)
@@ -320,11 +358,12 @@ class Config:
 
 
 def paper_config(scenario: ScenarioName = "mission") -> Config:
-    """The paper's own setup: Tables I to IV and its Gaussian pitch profile."""
+    """The paper's own setup: Tables I to IV, its Gaussian pitch profile and its landing
+    speed set (touchdown at 1.1 V_stall)."""
     base = Config()
     return replace(
         base,
-        reference=replace(base.reference, pitch_profile="gaussian"),
+        reference=replace(base.reference, pitch_profile="gaussian", vtd_frac=1.1),
         scenario=replace(base.scenario, name=scenario),
     )
 
@@ -343,9 +382,12 @@ _POSITIVE = {
         "v1_frac vr_frac vlof_frac v2_frac vref_frac vtd_frac speed_tau_s accel_max_mps2 "
         "decel_max_mps2 rollout_decel_mps2 pitch_filter_omega_radps pitch_filter_zeta "
         "alpha_max_rad climb_rate_mps sink_rate_max_mps alt_gain_per_s glide_angle_rad "
-        "flare_height_m flare_sink_mps takeoff_d landing_d"
+        "flare_height_m flare_sink_mps takeoff_d landing_d derotate_omega_radps"
     ),
-    "phases": "taxi_exit_frac climb_capture_m stop_speed_mps",
+    "phases": (
+        "taxi_exit_frac climb_capture_m stop_speed_mps decision_filter_s rotation_speed_max_frac "
+        "max_takeoff_roll_s go_around_gate_m path_tolerance_m min_airspeed_frac no_headway_s"
+    ),
     "scenario": (
         "target_alt_m landing_alt_m landing_u_mps runway_after_touchdown_m runway_length_m "
         "max_time_s"
@@ -357,7 +399,10 @@ _POSITIVE = {
 _NON_NEGATIVE = {
     "airframe": "mu_roll cd0 post_stall_slope_per_rad",
     "estimate": "cd0_scale mu_scale",
-    "reference": "climb_rate_gain_radpmps",
+    "reference": (
+        "climb_rate_gain_radpmps climb_rate_integral_gain_radpm trim_integral_limit_rad "
+        "flare_energy_gain_s stall_alpha_margin_rad"
+    ),
     "scenario": "hold_time_s glide_intercept_m",
     "environment": "w20_mps",
     "truth": "mu_roll cd0 post_stall_slope_per_rad",
@@ -367,6 +412,7 @@ _NON_NEGATIVE = {
     ),
     "link": "loss_prob burst_loss_prob latency_s jitter_s outage_s",
     "verdict": "max_sink_mps max_touchdown_miss_m max_bounces",
+    "phases": "rotation_speed_ramp_mps2 abort_margin_m sink_excess_mps max_go_arounds",
 }
 _PROBABILITIES = {"link": "loss_prob burst_loss_prob"}
 

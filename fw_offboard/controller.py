@@ -8,12 +8,18 @@ turns them into (T, tau). The command carries every setpoint form a link may nee
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 from fw_offboard.airframe import estimate_of, stall_speed_mps
 from fw_offboard.config import Config
 from fw_offboard.config import Reference as ReferenceConfig
-from fw_offboard.guidance import GlidePath, climb_rate_command, pitch_command, plan_glide_path
+from fw_offboard.decisions import (
+    ApproachCheck,
+    DecisionFilter,
+    reject_takeoff,
+    unstable_approach,
+)
+from fw_offboard.guidance import FlightPathLoop, GlidePath, climb_rate_command, plan_glide_path
 from fw_offboard.law import Reference, unified_law
 from fw_offboard.phases import PhaseLimits, next_phase
 from fw_offboard.records import LawRecord, Phase
@@ -27,6 +33,20 @@ from fw_offboard.reference import (
 from fw_offboard.state import Command, VehicleState
 
 _TAKEOFF_PHASES = (Phase.TAXI, Phase.ACCELERATION, Phase.ROTATION, Phase.CLIMB, Phase.ALTITUDE_HOLD)
+#: Time in the altitude hold before the trim integral learns (the capture is no trim error).
+TRIM_SETTLE_S = 3.0
+_ROLLING_TAKEOFF = (Phase.TAXI, Phase.ACCELERATION, Phase.ROTATION)
+#: Slowing to a stop on the runway: speed over the ground.
+_ROLL_OUT = (Phase.TOUCHDOWN, Phase.GROUND_ROLL, Phase.STOPPED, Phase.REJECTED_TAKEOFF)
+#: Phases with the nose on the runway and thrust to idle or the law's roll-out.
+_NOSE_DOWN = (
+    Phase.TAXI,
+    Phase.ACCELERATION,
+    Phase.TOUCHDOWN,
+    Phase.GROUND_ROLL,
+    Phase.STOPPED,
+    Phase.REJECTED_TAKEOFF,
+)
 
 
 @dataclass(frozen=True, slots=True)
@@ -102,6 +122,7 @@ class UnifiedController:
             mission=sc.name == "mission",
         )
         self.phase = start_phase(sc.name)
+        self._last_climb_mps = initial.climb_rate_mps
         self.phase_time_s = 0.0
         self.time_s = 0.0
         self.speed_ref = SpeedReference(initial.u_mps, ref.speed_tau_s)
@@ -110,16 +131,43 @@ class UnifiedController:
         )
         self.path: GlidePath | None = None
         self._held: tuple[int, SpeedSample, PitchSample] | None = None
+        self.path_loop = FlightPathLoop(ref)
+        self.decision_filter = DecisionFilter(ph.decision_filter_s)
+        self.check = ApproachCheck(
+            gate_m=ph.go_around_gate_m,
+            flare_height_m=ref.flare_height_m,
+            path_tolerance_m=ph.path_tolerance_m,
+            min_airspeed_mps=ph.min_airspeed_frac * self.v_stall_mps,
+            max_sink_mps=ref.sink_rate_max_mps + ph.sink_excess_mps,
+        )
+        #: Why the flight was deliberately ended early (rejected take-off, approach
+        #: abandoned): the runner ends the run "aborted: <reason>" once :attr:`done`.
+        self.abort_reason: str | None = None
+        #: Go-arounds flown, and the reasons.
+        self.go_arounds: list[str] = []
+        self._abandoned = False
+        self._climb_cmd_mps = 0.0
+        self._no_headway_s = 0.0
+        self._rotation_s = 0.0  # time rolling at rotation without flying away
         if self.phase == Phase.APPROACH:
             self.path = self._plan(initial, sc.glide_intercept_m)
 
     def _plan(self, st: VehicleState, intercept_m: float) -> GlidePath:
-        alt0 = st.alt_m if self.cfg.scenario.name == "landing" else self.cfg.scenario.target_alt_m
+        sc = self.cfg.scenario
+        alt0 = st.alt_m if sc.name == "landing" or self.go_arounds else sc.target_alt_m
         return plan_glide_path(st.x_m, alt0, self.speeds.vtd_mps, self.cfg.reference, intercept_m)
 
     @property
     def done(self) -> bool:
-        """True when the scenario has ended (stopped, or the take-off hold is over)."""
+        """True when the scenario has ended (stopped, the take-off hold is over, or the
+        approach was abandoned and the aircraft has held for the hold time)."""
+        if self.phase == Phase.STOPPED and self.abort_reason:  # a rejected take-off
+            return True
+        if self._abandoned:
+            return (
+                self.phase == Phase.ALTITUDE_HOLD
+                and self.phase_time_s >= self.cfg.scenario.hold_time_s
+            )
         if self.cfg.scenario.name == "takeoff":
             return (
                 self.phase == Phase.ALTITUDE_HOLD
@@ -141,31 +189,105 @@ class UnifiedController:
             P.TOUCHDOWN: 0.0,
             P.GROUND_ROLL: 0.0,
             P.STOPPED: 0.0,
+            P.GO_AROUND: s.v2_mps,
+            P.REJECTED_TAKEOFF: 0.0,
         }
-        decel = ref.rollout_decel_mps2 if self.phase >= P.TOUCHDOWN else ref.decel_max_mps2
-        return targets[self.phase], ref.accel_max_mps2, decel
+        target = targets[self.phase]
+        ph = self.cfg.phases
+        if self.phase in (P.ROTATION, P.CLIMB):  # no lift-off yet: more speed, up to a limit
+            top = ph.rotation_speed_max_frac * self.v_stall_mps
+            ramped = s.vlof_mps + ph.rotation_speed_ramp_mps2 * self._rotation_s
+            target = max(target, min(ramped, top))
+        if self.phase in (P.APPROACH, P.FLARE):  # energy short: thrust for the flight path
+            excess = max(0.0, self._climb_cmd_mps - self._last_climb_mps)
+            extra = ref.flare_energy_gain_s * excess
+            if self.phase == P.FLARE:
+                target = min(target + extra, s.vref_mps)
+            else:
+                target = target + min(extra, 0.1 * self.v_stall_mps)
+        ground = self.phase in (P.TOUCHDOWN, P.GROUND_ROLL, P.STOPPED, P.REJECTED_TAKEOFF)
+        decel = ref.rollout_decel_mps2 if ground else ref.decel_max_mps2
+        return target, ref.accel_max_mps2, decel
 
-    def _pitch_command(self, st: VehicleState) -> float:
+    def _pitch_command(self, st: VehicleState, dt_s: float) -> float:
         ref, P = self.cfg.reference, Phase
-        if self.phase in (P.TAXI, P.ACCELERATION, P.TOUCHDOWN, P.GROUND_ROLL, P.STOPPED):
+        if self.phase in _NOSE_DOWN:
             return 0.0
         if self.phase == P.ROTATION:
             return ref.rotation_pitch_rad
-        if self.phase in (P.CLIMB, P.ALTITUDE_HOLD):
+        if self.phase in (P.CLIMB, P.ALTITUDE_HOLD, P.GO_AROUND):
             alt_ref, slope = self.cfg.scenario.target_alt_m, 0.0
         else:
             assert self.path is not None
             alt_ref, slope = self.path.altitude_m(st.x_m)
         rate = climb_rate_command(st, alt_ref, slope, ref)
-        return pitch_command(st, rate, self.airframe, self.env, ref)
+        self._climb_cmd_mps = rate
+        steady = self.phase in (P.APPROACH, P.FLARE) or (
+            self.phase == P.ALTITUDE_HOLD and self.phase_time_s >= TRIM_SETTLE_S
+        )
+        return self.path_loop.command(st, rate, self.airframe, self.env, dt_s, learn=steady)
 
     def _enter(self, phase: Phase, st: VehicleState) -> None:
         self.phase, self.phase_time_s = phase, 0.0
-        if phase == Phase.APPROACH and self.path is None:
+        if phase == Phase.APPROACH and (self.path is None or self.go_arounds):
             self.path = self._plan(st, self.cfg.scenario.glide_intercept_m)
-        if phase == Phase.TOUCHDOWN:
-            # derotate from where the aircraft is, not from where the flare wanted it
+            self._no_headway_s = 0.0
+        if phase == Phase.ALTITUDE_HOLD:
+            self.path_loop.reset()  # the climb ran on the pitch limit: nothing to keep
+        if phase in (Phase.TOUCHDOWN, Phase.GROUND_ROLL):
+            # derotate from where the aircraft is, not from where the flare wanted it; at
+            # touchdown fast (lift dump), then at the flight filter's pace
+            ref = self.cfg.reference
+            fast = phase == Phase.TOUCHDOWN
+            self.pitch_ref.omega = (
+                ref.derotate_omega_radps if fast else ref.pitch_filter_omega_radps
+            )
             self.pitch_ref.reset(st.pitch_rad, min(st.q_radps, 0.0))
+
+    def _decide(self, st: VehicleState, seen: VehicleState, dt_s: float) -> Phase:
+        """The next phase: the nominal machine, then the safety decisions over it."""
+        P, ph, sc = Phase, self.cfg.phases, self.cfg.scenario
+        new = next_phase(self.phase, seen, self.phase_time_s, self.limits)
+        if self.phase == P.GO_AROUND:
+            if seen.alt_m >= sc.target_alt_m - ph.climb_capture_m:
+                return P.ALTITUDE_HOLD
+            return P.GO_AROUND
+        if self.phase == P.REJECTED_TAKEOFF:
+            return P.STOPPED if seen.ground_speed_mps <= ph.stop_speed_mps else self.phase
+        if self.phase == P.ALTITUDE_HOLD and self._abandoned:
+            return self.phase  # holding: no further approach
+        if self.phase == P.CLIMB and st.on_ground and self.phase_time_s > 0.5:
+            new = P.ROTATION  # back on the runway (too little lift or thrust): roll on
+        if self.phase in _ROLLING_TAKEOFF and new in _ROLLING_TAKEOFF:
+            rolling = self.time_s
+            af = self.airframe
+            why = reject_takeoff(seen, rolling, sc.runway_length_m, af.mu_roll, self.env.g_mps2, ph)
+            if why:
+                self.abort_reason = f"rejected take-off: {why}"
+                return P.REJECTED_TAKEOFF
+        if self.phase in (P.APPROACH, P.FLARE) and new in (P.APPROACH, P.FLARE):
+            assert self.path is not None
+            if seen.ground_speed_mps < ph.min_headway_mps:
+                self._no_headway_s += dt_s
+            else:
+                self._no_headway_s = 0.0
+            why = None
+            if self._no_headway_s >= ph.no_headway_s:
+                why = f"no headway ({seen.ground_speed_mps:.2f} m/s over the ground)"
+                self._abandoned = True
+            else:
+                path_alt = self.path.altitude_m(seen.x_m)[0]
+                why = unstable_approach(seen, path_alt, self.check, self.phase == P.FLARE)
+            if why:
+                self.go_arounds.append(why)
+                if len(self.go_arounds) > ph.max_go_arounds:
+                    self._abandoned = True
+                if self._abandoned:
+                    self.abort_reason = f"approach abandoned ({why}), holding"
+                self.limits = replace(self.limits, mission=not self._abandoned)
+                self.path_loop.reset()
+                return P.GO_AROUND
+        return new
 
     def step(self, st: VehicleState) -> ControlStep:
         """One control step at measured state ``st``.
@@ -174,6 +296,7 @@ class UnifiedController:
         first advanced over the time since the previous step, with the samples the law was
         given then held, as the plant saw them held.
         """
+        dt_s = 0.0
         if self._held is not None:
             t_prev, speed_prev, pitch_prev = self._held
             dt_s = max(st.timestamp_us - t_prev, 0) * 1e-6
@@ -181,7 +304,11 @@ class UnifiedController:
             self.pitch_ref.advance(pitch_prev, dt_s)
             self.phase_time_s += dt_s
             self.time_s += dt_s
-        new = next_phase(self.phase, st, self.phase_time_s, self.limits)
+            if self.phase == Phase.ROTATION:
+                self._rotation_s += dt_s
+        seen = self.decision_filter.step(st, dt_s)
+        self._last_climb_mps = seen.climb_rate_mps
+        new = self._decide(st, seen, dt_s)
         changed = new != self.phase
         if changed:
             self._enter(new, st)
@@ -195,7 +322,7 @@ class UnifiedController:
                 lim, c, d = ref.landing_theta_lim_rad, ref.landing_c, ref.landing_d
             pitch = gaussian_pitch(speed, lim, c, d)
         else:
-            pitch = self.pitch_ref.sample(self._pitch_command(st))
+            pitch = self.pitch_ref.sample(self._pitch_command(st, dt_s))
         if self.phase == Phase.STOPPED:
             pitch = PitchSample(0.0, 0.0, 0.0)
         reference = Reference(
@@ -205,10 +332,19 @@ class UnifiedController:
             pitch.q_d_radps,
             pitch.q_d_dot_radps2,
         )
-        out = unified_law(st, reference, self.airframe, self.env, self.cfg.law)
+        out = unified_law(
+            st,
+            reference,
+            self.airframe,
+            self.env,
+            self.cfg.law,
+            on_ground_speed=self.phase in _ROLL_OUT,
+        )
         thrust, tau = out.thrust_n, out.pitch_accel_radps2
         if self.phase == Phase.STOPPED:
             thrust, tau = 0.0, 0.0
+        elif self.phase in (Phase.TOUCHDOWN, Phase.REJECTED_TAKEOFF):
+            thrust = 0.0  # idle: lift dump at touchdown, or stopping on the runway
         self._held = (st.timestamp_us, speed, pitch)
         sp = self.cfg.setpoint
         q_sp = st.q_radps + sp.rate_time_constant_s * tau

@@ -11,7 +11,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from fw_offboard.airframe import trim_alpha_rad
+from fw_offboard.airframe import stall_alpha_rad, trim_alpha_rad
 from fw_offboard.config import Airframe, Environment, Reference
 from fw_offboard.state import VehicleState
 
@@ -75,18 +75,82 @@ def climb_rate_command(st: VehicleState, alt_ref_m: float, dalt_dx: float, ref: 
     return min(max(cmd, -ref.sink_rate_max_mps), ref.climb_rate_mps)
 
 
+def alpha_limit_rad(af: Airframe, ref: Reference) -> float:
+    """The largest alpha the outer loop asks for: ``alpha_max_rad``, and at least
+    ``stall_alpha_margin_rad`` below the law's model stall angle."""
+    return min(ref.alpha_max_rad, stall_alpha_rad(af)[1] - ref.stall_alpha_margin_rad)
+
+
 def pitch_command(
-    st: VehicleState, climb_rate_cmd_mps: float, af: Airframe, env: Environment, ref: Reference
+    st: VehicleState,
+    climb_rate_cmd_mps: float,
+    af: Airframe,
+    env: Environment,
+    ref: Reference,
+    trim_rad: float = 0.0,
 ) -> float:
     """Pitch that flies the commanded climb rate: gamma_c + trim alpha + rate feedback.
 
-    Limited to the configured pitch range and to ``alpha_max_rad`` above the measured flight
-    path, which keeps the wing off the stall.
+    ``trim_rad`` is the integral part (:class:`FlightPathLoop`): the alpha the law's model
+    gets wrong. Limited to the configured pitch range and to :func:`alpha_limit_rad` above
+    the air-relative flight path (pitch minus the measured alpha), which keeps the wing off
+    the stall in wind and gusts too.
     """
     v = max(st.airspeed_mps, 1.0)
     gamma_c = math.asin(min(max(climb_rate_cmd_mps / v, -0.5), 0.5))
     alpha = trim_alpha_rad(v, af.mass_kg * env.g_mps2 * math.cos(gamma_c), af, env)
-    theta = gamma_c + alpha + ref.climb_rate_gain_radpmps * (climb_rate_cmd_mps - st.climb_rate_mps)
-    gamma = math.atan2(st.climb_rate_mps, max(st.ground_speed_mps, 1.0))
-    theta = min(theta, gamma + ref.alpha_max_rad)
+    theta = gamma_c + alpha + trim_rad
+    theta += ref.climb_rate_gain_radpmps * (climb_rate_cmd_mps - st.climb_rate_mps)
+    theta = min(theta, st.pitch_rad - st.alpha_rad + alpha_limit_rad(af, ref))
     return min(max(theta, ref.pitch_min_rad), ref.pitch_max_rad)
+
+
+#: The trim integral learns only from climb-rate errors smaller than this, m/s.
+TRIM_LEARN_BAND_MPS = 0.3
+
+
+class FlightPathLoop:
+    """The climb-rate loop with integral action, so the flight path holds its target sink or
+    climb under model error and steady wind (``docs/law.md``, "Flight path").
+
+    The integral of the climb-rate error is the trim the law's model gets wrong. It learns
+    only in steady flight (the caller says when; and only while the error is under
+    :data:`TRIM_LEARN_BAND_MPS`: a capture or a gust is not a trim error), stops while the
+    pitch command is limited (conditional anti-windup) and is bounded by
+    ``reference.trim_integral_limit_rad``.
+
+    Parameters
+    ----------
+    ref
+        Gains and limits (``climb_rate_integral_gain_radpm``, ``trim_integral_limit_rad``).
+    """
+
+    def __init__(self, ref: Reference) -> None:
+        self.ref = ref
+        self.trim_rad = 0.0
+
+    def command(
+        self,
+        st: VehicleState,
+        climb_rate_cmd_mps: float,
+        af: Airframe,
+        env: Environment,
+        dt_s: float,
+        learn: bool = True,
+    ) -> float:
+        """The pitch command now, after integrating the climb-rate error over ``dt_s``
+        (when ``learn``)."""
+        ref = self.ref
+        theta = pitch_command(st, climb_rate_cmd_mps, af, env, ref, self.trim_rad)
+        free = pitch_command(st, climb_rate_cmd_mps, af, env, ref, self.trim_rad + 1e-6)
+        err = climb_rate_cmd_mps - st.climb_rate_mps
+        learn = learn and abs(err) < TRIM_LEARN_BAND_MPS
+        if learn and (free > theta or err * self.trim_rad < 0.0):  # not limited, or unwinding
+            lim = ref.trim_integral_limit_rad
+            step = ref.climb_rate_integral_gain_radpm * err * dt_s
+            self.trim_rad = min(max(self.trim_rad + step, -lim), lim)
+        return theta
+
+    def reset(self) -> None:
+        """Forget the integral (a new phase of flight)."""
+        self.trim_rad = 0.0

@@ -57,12 +57,25 @@ def sigma(s: float, L: float, M: float) -> float:
     return s
 
 
+def air_body_velocity(st: VehicleState) -> tuple[float, float]:
+    """(u, w) of the air-relative velocity in body axes, from airspeed and alpha.
+
+    Lift, drag and the stall depend on the flow, so the law tracks u_d on it; in calm air
+    these are the inertial u and w.
+    """
+    return st.airspeed_mps * math.cos(st.alpha_rad), st.airspeed_mps * math.sin(st.alpha_rad)
+
+
 def thrust_air_n(st: VehicleState, u_dot_wanted: float, af: Airframe, env: Environment) -> float:
-    """Thrust that gives du/dt = ``u_dot_wanted`` in the air under the law's model."""
+    """Thrust that gives du/dt = ``u_dot_wanted`` in the air under the law's model.
+
+    u and w are air-relative (steady wind: the same dynamics as the inertial ones).
+    """
     lift, drag = lift_drag_n(st.airspeed_mps, st.alpha_rad, af, env)
     a = st.alpha_rad
+    w_air = air_body_velocity(st)[1]
     return (
-        af.mass_kg * (u_dot_wanted + st.q_radps * st.w_mps + env.g_mps2 * math.sin(st.pitch_rad))
+        af.mass_kg * (u_dot_wanted + st.q_radps * w_air + env.g_mps2 * math.sin(st.pitch_rad))
         - lift * math.sin(a)
         + drag * math.cos(a)
     )
@@ -79,21 +92,30 @@ def thrust_ground_n(st: VehicleState, u_dot_wanted: float, af: Airframe, env: En
     ct = math.cos(th)
     m = af.mass_kg
     return (
-        m * (u_dot_wanted + st.q_radps * st.w_mps) / ct
+        m * (u_dot_wanted + st.q_radps * air_body_velocity(st)[1]) / ct
         + drag
         + af.mu_roll * (m * env.g_mps2 - lift)
     ) / (ct + af.mu_roll * math.sin(th))
 
 
 def unified_law(
-    st: VehicleState, ref: Reference, af: Airframe, env: Environment, gains: LawGains
+    st: VehicleState,
+    ref: Reference,
+    af: Airframe,
+    env: Environment,
+    gains: LawGains,
+    *,
+    on_ground_speed: bool = False,
 ) -> LawOutput:
     """Evaluate the unified law once.
 
     On the ground the ground inversion is used while the runway reaction it predicts stays
     positive; otherwise (airborne, or a thrust that would lift the aircraft) the air one.
+    u is the air-relative one (:func:`air_body_velocity`), or with ``on_ground_speed`` the
+    inertial one (the roll-out stops over the ground, whatever the wind).
     """
-    e1 = st.u_mps - ref.u_d_mps
+    u = st.u_mps if on_ground_speed else air_body_velocity(st)[0]
+    e1 = u - ref.u_d_mps
     e2 = st.pitch_rad - ref.pitch_d_rad
     e3 = st.q_radps - ref.q_d_radps
     u_dot = ref.u_d_dot_mps2 - gains.k_T * sigma(e1, gains.sat_L, gains.sat_M)

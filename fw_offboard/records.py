@@ -24,6 +24,8 @@ class Phase(IntEnum):
     TOUCHDOWN = 7
     GROUND_ROLL = 8
     STOPPED = 9
+    GO_AROUND = 10
+    REJECTED_TAKEOFF = 11
 
 
 @dataclass(frozen=True, slots=True)

@@ -109,7 +109,7 @@ def run(
     controller = UnifiedController(cfg, first)
     summary = SummaryBuilder(cfg)
     if controller.path is not None:
-        summary.planned_touchdown_x_m = controller.path.touchdown_x_m
+        summary.plan(controller.path.touchdown_x_m)
     t0 = first.timestamp_us
     max_us = cfg.scenario.max_time_s * 1e6
     st = first
@@ -124,9 +124,10 @@ def run(
                 log.write_step(st, step.command, plant, step.law)
                 if step.phase_changed:
                     log.event(EventRecord(st.timestamp_us, "INFO", f"phase {step.phase.name}"))
-            if step.phase == Phase.APPROACH and summary.planned_touchdown_x_m is None:
+            if step.phase == Phase.APPROACH and step.phase_changed:  # a new approach: its plan
                 assert controller.path is not None
-                summary.planned_touchdown_x_m = controller.path.touchdown_x_m
+                summary.plan(controller.path.touchdown_x_m)
+                summary.go_arounds = len(controller.go_arounds)
             steps += 1
             if log is not None and steps % FLUSH_EVERY_STEPS == 0:
                 log.flush()  # a killed process keeps everything up to here
@@ -157,6 +158,7 @@ def run(
         for e in link.drain_events():  # those of the last step (and a fault tally)
             if log is not None:
                 log.event(e)
+    summary.go_arounds = len(controller.go_arounds)
     result = summary.result(clock() - wall0, completed=completed, end_reason=reason)
     if completed and result.verdict != "success":  # "complete" would read as a success
         why = f"{cfg.scenario.name} ended: {result.verdict}"  # the verdict line says why

@@ -209,6 +209,10 @@ class RunSummary:
     verdict_criteria: tuple[Criterion, ...] = ()
     plant: PlantSideFigures | None = None
     link: LinkFigures | None = None
+    #: Go-arounds flown, and how far the runway moved with them: the 1-D model flies the
+    #: circuit as a new approach further along, so the runway is re-anchored with it.
+    go_arounds: int = 0
+    runway_shift_m: float = 0.0
 
     @property
     def failed_criteria(self) -> tuple[Criterion, ...]:
@@ -257,6 +261,8 @@ class SummaryBuilder:
         self.hold_err_max: float | None = None
         self._hold_armed = False
         self.planned_touchdown_x_m: float | None = None
+        self.first_planned_touchdown_x_m: float | None = None
+        self.go_arounds = 0
         #: When the aircraft was first airborne in a landing phase (module notes), us.
         self.landing_armed_us: int | None = None
         self._on_ground: bool | None = None
@@ -411,5 +417,20 @@ class SummaryBuilder:
             takeoff_recontacts=recontacts,
             touchdown_sample_gap_s=gap_us * 1e-6 if gap_us is not None else None,
             plant=plant,
+            go_arounds=self.go_arounds,
+            runway_shift_m=self.runway_shift_m,
         )
         return judged(summary, cfg)
+
+    def plan(self, touchdown_x_m: float) -> None:
+        """An approach was planned to touch down at ``touchdown_x_m`` (the last one counts)."""
+        if self.first_planned_touchdown_x_m is None:
+            self.first_planned_touchdown_x_m = touchdown_x_m
+        self.planned_touchdown_x_m = touchdown_x_m
+
+    @property
+    def runway_shift_m(self) -> float:
+        """How far the runway moved with the go-arounds' new approaches."""
+        if self.planned_touchdown_x_m is None or self.first_planned_touchdown_x_m is None:
+            return 0.0
+        return self.planned_touchdown_x_m - self.first_planned_touchdown_x_m

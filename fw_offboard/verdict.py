@@ -189,7 +189,9 @@ def _landing_criteria(s: RunSummary, cfg: Config) -> list[Criterion]:
 
 
 def _stopped_criterion(s: RunSummary, cfg: Config) -> Criterion:
-    runway = cfg.scenario.runway_length_m
+    # After a go-around the 1-D model flies its circuit as a new approach further along:
+    # the runway is re-anchored with that approach's touchdown point.
+    runway = cfg.scenario.runway_length_m + s.runway_shift_m
     name = "stopped_within_runway_m"
     if s.touchdown_x_m is None or s.final_x_m is None:
         return Criterion(name, None, runway, "unknown", "no landing touchdown")

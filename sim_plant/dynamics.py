@@ -25,6 +25,8 @@ from fw_offboard.airframe import (
 from fw_offboard.config import Airframe, Environment
 
 _BISECT_ITERATIONS = 40
+#: Largest tilt of the relative flow on the runway from a vertical gust, rad.
+GROUND_FLOW_TILT_MAX_RAD = 0.15
 #: An airborne state this far below the runway counts as contact (numerical guard).
 _CONTACT_TOL_M = 1e-9
 
@@ -176,8 +178,10 @@ def _ground_aero(V: float, th: float, af, env, wd) -> tuple[float, ...]:
         if va < 0:
             drag = -drag
         return abs(va), th, lift, drag, lift, -drag
-    v = math.hypot(va, up)
-    ga = math.atan2(-up, va)
+    # The flow tilt is bounded on the runway: past it the wing is outside the lift and drag
+    # model's range (a flat plate there pushes straight down, into the runway).
+    ga = min(max(math.atan2(-up, va), -GROUND_FLOW_TILT_MAX_RAD), GROUND_FLOW_TILT_MAX_RAD)
+    v = va / math.cos(ga)
     lift, drag = lift_drag_n(v, th - ga, af, env)
     sg, cg = math.sin(ga), math.cos(ga)
     return v, th - ga, lift, drag, lift * cg - drag * sg, -lift * sg - drag * cg

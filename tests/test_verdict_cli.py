@@ -25,14 +25,14 @@ def test_the_papers_mission_stalls_and_is_unsafe(tmp_path, capsys):
     assert rc == EXIT_UNSAFE and s["verdict"] == "unsafe"
     assert "stall" in _failed(s) and s["stall"] is True
     assert "unsafe" in stdout and "failed                 stall (True" in stdout
-    assert "mission complete" not in stdout and s["end_reason"].startswith("mission ended: unsafe")
+    assert "mission complete" not in stdout and s["end_reason"] != "mission complete"
 
 
 @pytest.mark.parametrize(
     ("setting", "criterion"),
     [
-        ("truth.tail_strike_pitch_rad=0.125", "tail_strike"),  # the tail touches at rotation
-        ("truth.cl_max=0.95", "stall"),  # the law believes 1.25: it climbs past the stall
+        ("truth.tail_strike_pitch_rad=0.10", "tail_strike"),  # the tail touches at rotation
+        ("truth.cl_max=0.85", "stall"),  # the law believes 1.25: it climbs past the stall
     ],
 )
 def test_a_crashed_takeoff_is_unsafe_not_complete(tmp_path, capsys, setting, criterion):
