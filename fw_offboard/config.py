@@ -8,6 +8,7 @@ overridden per key (``--set law.k_T=8``); every value is checked, and a bad one 
 
 from __future__ import annotations
 
+import difflib
 import math
 import tomllib
 import types
@@ -505,7 +506,9 @@ def apply_overrides(cfg: _Section, values: dict[str, Any], prefix: str = "") -> 
     for key, value in values.items():
         dotted = f"{prefix}{key}"
         if key not in hints:
-            raise ConfigError(f"{dotted}: unknown key")
+            close = difflib.get_close_matches(key, list(hints), n=1)
+            hint = f"; did you mean {prefix}{close[0]}?" if close else ""
+            raise ConfigError(f"{dotted}: unknown key{hint}")
         current = getattr(cfg, key)
         if is_dataclass(current) and not isinstance(current, type):
             if not isinstance(value, dict):

@@ -7,8 +7,10 @@ Examples::
     fw-hil --serial /dev/ttyACM0:921600      # HITL on a Pixhawk, real time
     fw-hil --scenario landing --hil-set runway_heading_deg=90 --hil-set elevator_sign=1
 
-Bad input is a one-line ``fw-hil: error: ...`` on stderr and exit status 2. The run ends on
-Ctrl-C (status 0), or after ``--max-time`` seconds of sim time.
+Bad input is a one-line ``fw-hil: error: ...`` on stderr and exit status 2 (a serial device
+that does not exist or cannot be opened too: checked once, before serving). The run ends on
+SIGTERM or after ``--max-time`` seconds of sim time (status 0), or on Ctrl-C (SIGINT, status
+130 as for ``fw-offboard`` and ``fw-sim``); the logs are closed properly either way.
 """
 
 from __future__ import annotations
@@ -26,13 +28,18 @@ from pathlib import Path
 from typing import Any
 
 from fw_offboard.cli.options import (
+    EXIT_INTERRUPTED,
+    HelpFormatter,
     UsageError,
     add_config_options,
     add_dt_option,
     add_out_option,
     add_scenario_option,
     add_speed_option,
+    check_serial_device,
+    check_writable_dir,
     config_from_args,
+    refuse_contradicting_scenario,
     usage_error,
 )
 from fw_offboard.config import Config, ConfigError, as_parameters
@@ -62,6 +69,7 @@ def build_parser() -> argparse.ArgumentParser:
     """The ``fw-hil`` argument parser."""
     p = argparse.ArgumentParser(
         prog="fw-hil",
+        formatter_class=HelpFormatter,
         description="Serve the bundled plant to PX4 over its simulator MAVLink API.",
     )
     link = p.add_mutually_exclusive_group()
@@ -203,12 +211,27 @@ def main(argv: list[str] | None = None) -> int:
             raise UsageError(f"--dt: must be in (0, 0.1] s, got {args.dt}")
         if args.max_time is not None and not args.max_time > 0:
             raise UsageError(f"--max-time: must be > 0, got {args.max_time}")
-        cfg = config_from_args(args, after=[f"scenario.name={args.scenario}"])
+        base = Config()
+        base = replace(base, scenario=replace(base.scenario, name=args.scenario))
+        cfg = config_from_args(args, base=base)
+        refuse_contradicting_scenario(
+            cfg.scenario.name, args.scenario, f"--scenario {args.scenario}"
+        )
         sensor_cfg, channels = _hil_overrides(args.hil_set)
         serial_ep = parse_serial(args.serial) if args.serial else None
         tcp_ep = None if serial_ep else parse_tcpin(args.px4)
+        if serial_ep is not None:
+            check_serial_device("--serial", args.serial, serial_ep.device, serial_ep.baud)
+        if args.out is not None:
+            check_writable_dir(args.out)
     except (ConfigError, UsageError, EndpointError) as exc:
         return usage_error(PROG, exc)
+    first_serial: list[SerialLink] = []
+    if serial_ep is not None:  # opened once here: a port that cannot open is one line, exit 2
+        try:
+            first_serial.append(SerialLink(serial_ep))
+        except EndpointError as exc:
+            return usage_error(PROG, exc)
 
     bridge = LockstepBridge(
         cfg, sensor_cfg, channels, lockstep=serial_ep is None, physics_dt_s=args.dt
@@ -249,14 +272,19 @@ def main(argv: list[str] | None = None) -> int:
     )
     if threading.current_thread() is threading.main_thread():
         signal.signal(signal.SIGTERM, lambda *_: session.stop())  # end cleanly, keep logs
+    status = EXIT_OK
     try:
         if server is not None:
             session.serve_tcp(server)
         else:
             assert serial_ep is not None
-            session.serve_serial(lambda: SerialLink(serial_ep))
+            # the port opened above first, then reopened if it goes away (a board reset)
+            session.serve_serial(
+                lambda: first_serial.pop() if first_serial else SerialLink(serial_ep)
+            )
     except KeyboardInterrupt:
         print("fw-hil: interrupted", file=sys.stderr)
+        status = EXIT_INTERRUPTED
     finally:
         if server is not None:
             server.close()
@@ -269,7 +297,7 @@ def main(argv: list[str] | None = None) -> int:
         )
         if log is not None:
             log.finish(_summary(bridge, log))
-    return EXIT_OK
+    return status
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -5,8 +5,9 @@ Example::
     fw-sim --scenario takeoff --speed 10 --out runs/sim
     fw-offboard fly mission --connect udpin:127.0.0.1:14540
 
-Exit status: 0 when the run ends normally (signal, ``--duration``, ``--exit-after-stop``),
-2 on bad arguments, 3 when ``--max-sim-time`` ends it.
+Exit status (the README's table): 0 when the run ends normally (SIGTERM, ``--duration``,
+``--exit-after-stop``), 2 on bad arguments (nothing written), 3 when ``--max-sim-time`` ends
+it, 130 on SIGINT (Ctrl-C; logs closed properly), as ``fw-offboard`` and ``fw-hil``.
 """
 
 from __future__ import annotations
@@ -17,9 +18,12 @@ import signal
 import socket
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 
 from fw_offboard.cli.options import (
+    EXIT_INTERRUPTED,
+    HelpFormatter,
     UsageError,
     add_config_options,
     add_dt_option,
@@ -27,11 +31,13 @@ from fw_offboard.cli.options import (
     add_scenario_option,
     add_signing_key_option,
     add_speed_option,
+    check_writable_dir,
     config_from_args,
+    refuse_contradicting_scenario,
     signing_key_from,
     usage_error,
 )
-from fw_offboard.config import ConfigError
+from fw_offboard.config import Config, ConfigError
 from fw_offboard.mavlink.adapter import SigningKeyError
 from sim_plant.px4_shell import PARAMS
 from sim_plant.server import ServerOptions, SimServer, serve
@@ -77,6 +83,7 @@ def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``fw-sim``."""
     p = argparse.ArgumentParser(
         prog="fw-sim",
+        formatter_class=HelpFormatter,
         description="The bundled fixed-wing plant behind a PX4-like MAVLink face "
         "(PX4 SITL's API link: listens on 14580, sends to 14540).",
     )
@@ -129,7 +136,14 @@ def main(argv: list[str] | None = None) -> int:
             raise UsageError(f"--speed {args.speed}: must be > 0")
         params = dict(_param(t) for t in args.param)
         key = signing_key_from(args)
-        cfg = config_from_args(args, before=[f"sim.physics_dt_s={args.dt}"])
+        base = Config()
+        base = replace(base, scenario=replace(base.scenario, name=args.scenario))
+        cfg = config_from_args(args, before=[f"sim.physics_dt_s={args.dt}"], base=base)
+        refuse_contradicting_scenario(
+            cfg.scenario.name, args.scenario, f"--scenario {args.scenario}"
+        )
+        if args.out is not None:
+            check_writable_dir(args.out)
     except (UsageError, SigningKeyError, ConfigError) as exc:
         return usage_error(PROG, exc)
     for name, addr in (("--listen", listen), ("--target", target), ("--gcs", gcs)):
@@ -201,7 +215,9 @@ def main(argv: list[str] | None = None) -> int:
     )
     if files:
         print(f"fw-sim: logs in {args.out} ({', '.join(p.name for p in files)})", flush=True)
-    return 3 if reason == "max-sim-time" else 0
+    if reason == "max-sim-time":
+        return 3
+    return EXIT_INTERRUPTED if signal.SIGINT in stopping else 0
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -92,18 +92,20 @@ def test_full_disk_degrades_logging_and_the_flight_goes_on(tmp_path):
 
 
 @pytest.mark.skipif(os.geteuid() == 0, reason="root can write anywhere")
-def test_unwritable_folder_flies_without_logs(tmp_path):  # pragma: no cover - CI is root
+def test_unwritable_folder_is_refused_before_flying(tmp_path):  # pragma: no cover - CI is root
+    # issue 11: an --out that cannot be written is bad input, found before the flight
     ro = tmp_path / "ro"
     ro.mkdir(mode=0o500)
     proc = _start(ro / "run")
-    _, err = proc.communicate(timeout=60)
-    assert proc.returncode == 3 and "logging degraded" in err
+    stdout, err = proc.communicate(timeout=60)
+    assert proc.returncode == 2 and "not writable" in err and len(err.strip().splitlines()) == 1
+    assert not stdout and not (ro / "run").exists()
 
 
-def test_unwritable_parent_flies_without_logs(tmp_path):
+def test_unwritable_parent_is_refused_before_flying(tmp_path):
     blocker = tmp_path / "file"
     blocker.write_text("not a folder")
     proc = _start(blocker / "run")  # cannot create a folder under a file, even as root
     stdout, err = proc.communicate(timeout=60)
-    assert proc.returncode == 3, err
-    assert "logging degraded" in err and "landing complete" in stdout
+    assert proc.returncode == 2, err
+    assert "is a file" in err and len(err.strip().splitlines()) == 1 and not stdout

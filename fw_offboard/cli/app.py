@@ -1,4 +1,4 @@
-"""The ``fw-offboard`` parser and dispatch: ``demo``, ``sim``, ``fly`` and ``log``.
+"""The ``fw-offboard`` parser and dispatch: ``demo``, ``sim``, ``fly``, ``log`` and ``config``.
 
 Thin edge: argument parsing, files and messages live here and in the command modules; the
 work is the runner's. Every bad input is a one-line error on stderr and a non-zero exit,
@@ -12,8 +12,14 @@ import signal
 import sys
 
 from fw_offboard import __version__
-from fw_offboard.cli import embedded, fly, log
-from fw_offboard.cli.options import EXIT_USAGE, UsageError, usage_error
+from fw_offboard.cli import config_show, embedded, fly, log
+from fw_offboard.cli.options import (
+    EXIT_INTERRUPTED,
+    EXIT_USAGE,
+    HelpFormatter,
+    UsageError,
+    usage_error,
+)
 from fw_offboard.cli.runs import resolve_config
 from fw_offboard.config import ConfigError
 
@@ -25,12 +31,14 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog=PROG,
         description="Runway take-off and landing with the unified controller.",
+        formatter_class=HelpFormatter,
     )
     parser.add_argument("--version", action="version", version=f"fw-offboard {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
     embedded.add_parsers(sub)
     fly.add_parser(sub)
     log.add_subparser(sub)
+    config_show.add_subparser(sub)
     return parser
 
 
@@ -63,10 +71,12 @@ def _dispatch(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
             return fly.run_fly(args, resolve_config(args, args.scenario))
         if args.command == "log":
             return log.run(args)
+        if args.command == "config":
+            return config_show.run(args)
     except (ConfigError, UsageError, OSError) as exc:
         return usage_error(PROG, exc)
     except KeyboardInterrupt:
         print("fw-offboard: interrupted", file=sys.stderr)
-        return 130
+        return EXIT_INTERRUPTED
     parser.error(f"unknown command {args.command}")  # pragma: no cover
     return EXIT_USAGE

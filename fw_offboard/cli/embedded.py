@@ -13,6 +13,7 @@ import sys
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from fw_offboard.cli.options import HelpFormatter, add_scenario_help
 from fw_offboard.cli.runs import (
     EXIT_DEGRADED,
     EXIT_INTERRUPTED,
@@ -41,11 +42,28 @@ def add_parsers(sub: Any) -> None:
     sub
         What ``ArgumentParser.add_subparsers`` returned.
     """
-    demo = sub.add_parser("demo", help="fly the whole mission in-process and write everything")
+    demo = sub.add_parser(
+        "demo",
+        help="fly the whole mission in-process and write everything",
+        description="The whole mission (take-off to a stop) in-process, embedded plant.",
+        formatter_class=HelpFormatter,
+    )
     add_run_options(demo)
     demo.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
-    sim = sub.add_parser("sim", help="fly one scenario in-process (embedded plant)")
-    sim.add_argument("scenario", choices=SCENARIOS)
+    sim = sub.add_parser(
+        "sim",
+        help="fly one scenario in-process (embedded plant)",
+        description="One scenario in-process, on the embedded plant. "
+        "`sim SCENARIO --help` says what SCENARIO flies.",
+        formatter_class=HelpFormatter,
+        add_help=False,
+    )
+    add_scenario_help(sim)
+    sim.add_argument(
+        "scenario",
+        choices=SCENARIOS,
+        help="takeoff (from rest on the runway), landing (from the air) or mission (both)",
+    )
     add_run_options(sim)
     sim.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
 

@@ -32,7 +32,16 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
-from fw_offboard.cli.options import add_connect_option, add_signing_key_option, signing_key_from
+from fw_offboard.cli.options import (
+    HelpFormatter,
+    UsageError,
+    add_connect_option,
+    add_scenario_help,
+    add_signing_key_option,
+    check_url,
+    check_writable_dir,
+    signing_key_from,
+)
 from fw_offboard.cli.runs import (
     EXIT_END_REFUSED,
     EXIT_INCOMPLETE,
@@ -57,11 +66,52 @@ from fw_offboard.links.mavlink import (
     px4_mode_name,
 )
 from fw_offboard.mavlink.adapter import SigningKeyError
+from fw_offboard.state import VehicleState
 from fw_offboard.summary import LinkFigures, RunSummary
 from fw_offboard.verdict import judged
 
 EXIT_SETUP = 2  # setup failed: nothing flown (as a usage error)
 TLOG_NAME = "flight.tlog"
+#: Ground speed above which a vehicle on the runway is not "at rest" for a take-off, m/s.
+AT_REST_MPS = 0.5
+
+
+class VehicleMismatch(MavlinkError):
+    """The vehicle is not where the scenario starts (checked before arming; nothing flown)."""
+
+
+def scenario_refusal(scenario: str, st: VehicleState) -> str | None:
+    """Why the vehicle in state ``st`` cannot start ``scenario``, or None when it can.
+
+    A ``landing`` needs an airborne vehicle; a ``takeoff`` or ``mission`` one at rest on the
+    runway.
+
+    Parameters
+    ----------
+    scenario
+        ``takeoff``, ``landing`` or ``mission``.
+    st
+        The first telemetry state.
+    """
+    if scenario == "landing":
+        if st.on_ground:
+            return (
+                f"fly landing: the vehicle is on the ground (alt {st.alt_m:.1f} m); "
+                "a landing needs it airborne (fly takeoff or mission from the runway)"
+            )
+        return None
+    if not st.on_ground:
+        return (
+            f"fly {scenario}: the vehicle is airborne (alt {st.alt_m:.1f} m); "
+            "a take-off needs it at rest on the runway (fly landing brings it down)"
+        )
+    if st.ground_speed_mps > AT_REST_MPS:
+        return (
+            f"fly {scenario}: the vehicle is rolling at {st.ground_speed_mps:.1f} m/s; "
+            "a take-off needs it at rest on the runway"
+        )
+    return None
+
 
 __all__ = [
     "EXIT_END_REFUSED",
@@ -83,8 +133,20 @@ def add_parser(sub: Any) -> None:
     sub
         What ``ArgumentParser.add_subparsers`` returned.
     """
-    fly = sub.add_parser("fly", help="fly PX4 or fw-sim over MAVLink from this process")
-    fly.add_argument("scenario", choices=SCENARIOS)
+    fly = sub.add_parser(
+        "fly",
+        help="fly PX4 or fw-sim over MAVLink from this process",
+        description="Fly PX4 (SITL, HITL, a vehicle) or fw-sim over MAVLink. "
+        "`fly SCENARIO --help` says what SCENARIO flies.",
+        formatter_class=HelpFormatter,
+        add_help=False,
+    )
+    add_scenario_help(fly)
+    fly.add_argument(
+        "scenario",
+        choices=SCENARIOS,
+        help="takeoff (from rest on the runway), landing (from the air) or mission (both)",
+    )
     add_run_options(fly)
     add_arguments(fly)
 
@@ -183,6 +245,12 @@ def run_fly(
     out: Path | None = getattr(args, "out", None)
     if out is None:  # as for the embedded runs: a fresh folder under runs/
         out = default_out_dir(cfg.scenario.name)
+    try:  # before anything opens: nothing written for a bad URL or folder
+        check_url(url)
+        check_writable_dir(out)
+    except UsageError as exc:
+        _err(str(exc))
+        return EXIT_SETUP
     tlog = None
     created = not out.exists()
     try:
@@ -206,10 +274,11 @@ def run_fly(
                 f"(MAV_TYPE {info.mav_type}, autopilot {info.autopilot}, "
                 f"{px4_mode_name(info.custom_mode)})"
             )
-            link.start()
+            link.start(check=_scenario_check(cfg.scenario.name))
         except MavlinkError as exc:
             _err(str(exc))
-            if link.stats.messages_received == 0:  # no autopilot ever answered
+            # no autopilot ever answered, or the vehicle is refused as it is: leave nothing
+            if link.stats.messages_received == 0 or isinstance(exc, VehicleMismatch):
                 _discard(tlog, out, created)
                 tlog = None
             return EXIT_SETUP
@@ -238,15 +307,18 @@ def run_fly(
                 log.event(e)
         clean_end: str | None = None
         end_refused = False
+        interrupted = result.reason == "interrupted"
         if link.lost_reason is None and result.completed:
             try:
                 clean_end = link.finish()
             except (MavlinkError, LinkLost) as exc:
                 clean_end, end_refused = f"failed: {exc}", True
+        elif interrupted:
+            clean_end = _hand_over(link)
         summary = _summary(result.summary, cfg, link, url, clean_end)
         status = exit_status(
             summary,
-            interrupted=result.reason == "interrupted",
+            interrupted=interrupted,
             link_lost=link.lost_reason is not None,
             end_refused=end_refused,
         )
@@ -255,14 +327,16 @@ def run_fly(
                 log.event(e)
             log.finish(summary)
             log = None
-        if link.lost_reason is not None:
+        if interrupted:
+            _err(f"interrupted: {clean_end}")
+        elif link.lost_reason is not None:
             _err(f"link lost: {link.lost_reason} ({link.safe_action})")
         elif end_refused:
             _err(f"clean end refused: {clean_end}")
-        _print_result(summary)
+        _print_result(summary, interrupted=interrupted)
         return status
     except KeyboardInterrupt:
-        _err("interrupted: commanding stopped")
+        _err(f"interrupted: {_hand_over(link)}")
         if log is not None:
             log.abort("interrupted")
             log = None
@@ -273,6 +347,27 @@ def run_fly(
         link.close()
         if tlog is not None:
             tlog.close()
+
+
+def _scenario_check(scenario: str) -> Any:
+    def check(st: VehicleState) -> None:
+        why = scenario_refusal(scenario, st)
+        if why is not None:
+            raise VehicleMismatch(why)
+
+    return check
+
+
+def _hand_over(link: MavlinkLink) -> str:
+    """After Ctrl-C: PX4's Hold in the air (`MavlinkLink.hold`); what was done, in words."""
+    if link.info is None:
+        return "no autopilot reached yet: nothing commanded"
+    try:
+        return link.hold()
+    except (MavlinkError, LinkLost) as exc:
+        return f"hand-over to PX4's Hold failed ({exc}); autopilot failsafe in charge"
+    except KeyboardInterrupt:  # a second Ctrl-C: give up at once
+        return "hand-over abandoned (interrupted again); autopilot failsafe in charge"
 
 
 def _discard(tlog: Any, out: Path | None, created: bool) -> None:
@@ -312,7 +407,7 @@ def _summary(
     return judged(replace(base, link=figures, end_reason=end), cfg)
 
 
-def _print_result(s: RunSummary) -> None:
+def _print_result(s: RunSummary, *, interrupted: bool = False) -> None:
     print(summary_table(s), flush=True)
-    if s.link is not None and s.link.clean_end:
+    if s.link is not None and s.link.clean_end and not interrupted:  # said once, on stderr
         print(f"  {'clean end':<22} {s.link.clean_end}", flush=True)

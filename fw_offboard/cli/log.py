@@ -21,8 +21,16 @@ import sys
 from pathlib import Path
 from typing import Any, TextIO
 
-from fw_offboard.cli.options import EXIT_USAGE, add_connect_option, add_out_option
+from fw_offboard.cli.options import (
+    EXIT_USAGE,
+    HelpFormatter,
+    UsageError,
+    add_connect_option,
+    add_out_option,
+    check_url,
+)
 from fw_offboard.cli.progress import ProgressBar, megabytes
+from fw_offboard.links.session import DEFAULT_URL
 from fw_offboard.logs.download import LogClient, LogDownloadError, MavlinkLogLink
 from fw_offboard.logs.export import export_log
 from fw_offboard.logs.merge import merge_logs
@@ -46,16 +54,30 @@ def add_subparser(sub: Any) -> None:
     sub
         What ``ArgumentParser.add_subparsers`` returned.
     """
-    log = sub.add_parser("log", help="list, download, export, merge and plot flight logs")
+    log = sub.add_parser(
+        "log",
+        help="list, download, export, merge and plot flight logs",
+        formatter_class=HelpFormatter,
+    )
     cmds = log.add_subparsers(dest="log_command", required=True)
 
     def connect(p: argparse.ArgumentParser) -> None:
-        add_connect_option(p)
-        p.add_argument("--timeout", type=float, default=5.0, help="seconds to wait for answers")
+        add_connect_option(p, default=DEFAULT_URL)  # the same default as `fly`
+        p.add_argument(
+            "--timeout",
+            type=float,
+            default=5.0,
+            metavar="S",
+            help="seconds to wait for answers (default 5)",
+        )
 
-    ls = cmds.add_parser("list", help="list the logs on the vehicle")
+    ls = cmds.add_parser("list", help="list the logs on the vehicle", formatter_class=HelpFormatter)
     connect(ls)
-    dl = cmds.add_parser("download", help="download logs (resumes an interrupted download)")
+    dl = cmds.add_parser(
+        "download",
+        help="download logs (resumes an interrupted download)",
+        formatter_class=HelpFormatter,
+    )
     which = dl.add_mutually_exclusive_group(required=True)
     which.add_argument("id", nargs="?", type=int, help="log id (as `log list` shows)")
     which.add_argument("--latest", action="store_true", help="the newest log")
@@ -64,26 +86,51 @@ def add_subparser(sub: Any) -> None:
     add_out_option(dl, "destination folder", required=True)
     dl.add_argument("--erase", action="store_true", help="erase all logs after a full success")
     dl.add_argument(
-        "--give-up", type=float, default=None, metavar="S", help="stop after S seconds per log"
+        "--give-up",
+        type=float,
+        default=None,
+        metavar="S",
+        help="stop after S seconds per log (default: never)",
     )
-    ex = cmds.add_parser("export", help="ULog or .tlog to per-topic CSV or JSON")
-    ex.add_argument("file", type=Path)
-    ex.add_argument("--format", choices=("csv", "json"), default="csv")
+    ex = cmds.add_parser(
+        "export", help="ULog or .tlog to per-topic CSV or JSON", formatter_class=HelpFormatter
+    )
+    ex.add_argument("file", type=Path, help="the .ulg or .tlog to export")
+    ex.add_argument(
+        "--format", choices=("csv", "json"), default="csv", help="file format (default csv)"
+    )
     add_out_option(ex, "folder for the files", required=True)
-    ex.add_argument("--topics", default=None, help="comma-separated topics or messages")
-    mg = cmds.add_parser("merge", help="offboard-side + plant-side ULogs on one time base")
-    mg.add_argument("offboard", type=Path)
-    mg.add_argument("plant", type=Path)
+    ex.add_argument(
+        "--topics", default=None, help="comma-separated topics or messages (default: all)"
+    )
+    mg = cmds.add_parser(
+        "merge",
+        help="offboard-side + plant-side ULogs on one time base",
+        formatter_class=HelpFormatter,
+    )
+    mg.add_argument("offboard", type=Path, help="the offboard-side flight.ulg (fw-offboard fly)")
+    mg.add_argument("plant", type=Path, help="the plant-side flight.ulg (fw-sim or fw-hil)")
     add_out_option(mg, "folder for merged.csv and merged.ulg", required=True)
-    mg.add_argument("--plant-offset-us", type=int, default=0, help="added to plant timestamps")
-    pl = cmds.add_parser("plot", help="paper-style figures and a summary page from a ULog")
+    mg.add_argument(
+        "--plant-offset-us",
+        type=int,
+        default=0,
+        metavar="US",
+        help="added to plant timestamps (default 0)",
+    )
+    pl = cmds.add_parser(
+        "plot",
+        help="paper-style figures and a summary page from a ULog",
+        formatter_class=HelpFormatter,
+    )
     pl.add_argument("file", type=Path)
     add_out_option(pl, "default: next to FILE")
 
 
 def _client(args: argparse.Namespace) -> tuple[LogClient, MavlinkLogLink]:
+    url = check_url(args.connect)  # a bad URL is one line before anything opens
     try:
-        link = MavlinkLogLink(args.connect)
+        link = MavlinkLogLink(url)
     except (ConnectionError, OSError, ValueError) as exc:
         raise LogToolError(str(exc)) from None
     client = LogClient(link)
@@ -182,7 +229,7 @@ def run(args: argparse.Namespace) -> int:
             paths = plot_log(args.file, out)
             print("\n".join(str(p) for p in paths))
             return EXIT_OK
-    except (LogToolError, LogDownloadError) as exc:
+    except (LogToolError, LogDownloadError, UsageError) as exc:
         print(f"fw-offboard: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
     raise LogToolError(f"unknown log command {args.log_command}")  # pragma: no cover

@@ -21,7 +21,14 @@ from dataclasses import replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Literal
 
-from fw_offboard.cli.options import UsageError, add_config_options, add_out_option, config_from_args
+from fw_offboard.cli.options import (
+    UsageError,
+    add_config_options,
+    add_out_option,
+    check_writable_dir,
+    config_from_args,
+    refuse_contradicting_scenario,
+)
 from fw_offboard.config import Config, paper_config
 
 if TYPE_CHECKING:  # the summary loads the product; the parsers need none of it
@@ -63,14 +70,54 @@ def resolve_config(args: argparse.Namespace, scenario: Scenario) -> Config:
     args
         Parsed arguments with ``paper``, ``config`` and ``set``.
     scenario
-        The scenario flown (a config file or ``--set`` cannot change it).
+        The scenario flown: a config file or ``--set`` naming another is refused.
+
+    Raises
+    ------
+    ConfigError, UsageError
+        A bad file, key or value; a ``scenario.name`` that contradicts `scenario`; a key
+        the command would ignore (`IGNORED_KEYS`).
     """
     base = paper_config(scenario) if args.paper else Config()
     base = replace(base, scenario=replace(base.scenario, name=scenario))
     cfg = config_from_args(args, base=base)
-    if cfg.scenario.name != scenario:
-        cfg = replace(cfg, scenario=replace(cfg.scenario, name=scenario))
+    command = getattr(args, "command", "sim")
+    where = "demo (the mission)" if command == "demo" else f"{command} {scenario}"
+    refuse_contradicting_scenario(cfg.scenario.name, scenario, where)
+    refuse_ignored_keys(args, command)
     return cfg
+
+
+#: The ``--set`` keys (or sections, ending in ``.``) a command would ignore: over MAVLink
+#: the autopilot's plant has its own step and its own sensors.
+IGNORED_KEYS: dict[str, tuple[str, ...]] = {
+    "fly": ("sim.physics_dt_s", "sensors."),
+}
+
+
+def refuse_ignored_keys(args: argparse.Namespace, command: str) -> None:
+    """Refuse a ``--set`` key that `command` would silently ignore (:data:`IGNORED_KEYS`).
+
+    Parameters
+    ----------
+    args
+        Parsed arguments with ``set``.
+    command
+        The command (``demo``, ``sim``, ``fly``).
+
+    Raises
+    ------
+    UsageError
+        The one-line reason, naming the key.
+    """
+    ignored = IGNORED_KEYS.get(command, ())
+    for item in getattr(args, "set", None) or []:
+        key = item.partition("=")[0].strip()
+        if any(key == k or (k.endswith(".") and key.startswith(k)) for k in ignored):
+            raise UsageError(
+                f"--set {key}: `{command}` ignores it (the autopilot's plant has its own); "
+                "drop it or give it to fw-sim"
+            )
 
 
 def default_out_dir(scenario: str) -> Path:
@@ -91,7 +138,8 @@ def default_out_dir(scenario: str) -> Path:
 
 
 def check_out_dir(out: Path) -> None:
-    """Refuse a path that is a file, or a folder holding a previous run (nothing written).
+    """Refuse a path that is a file or cannot be written, or a folder holding a previous run
+    (nothing written).
 
     Parameters
     ----------
@@ -103,8 +151,7 @@ def check_out_dir(out: Path) -> None:
     UsageError
         The one-line reason.
     """
-    if out.exists() and not out.is_dir():
-        raise UsageError(f"--out {out}: exists and is not a folder")
+    check_writable_dir(out)
     if out.is_dir() and any(
         (out / n).exists() for n in ("flight.ulg", "flight.csv", "summary.json")
     ):
@@ -185,6 +232,8 @@ def summary_table(s: RunSummary) -> str:
         value = getattr(s, key)
         if value is None:
             continue
+        if key == "end_reason" and value in (s.verdict_reason or ""):
+            continue  # the verdict line says it (a lost link's reason is said once)
         lines.append(f"  {label:<22} {fmt.format(value)}")
     lines.append(f"  {'verdict':<22} {s.verdict}: {s.verdict_reason}")
     for label, crits in (("failed", s.failed_criteria), ("unknown", s.unknown_criteria)):

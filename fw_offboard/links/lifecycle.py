@@ -7,6 +7,7 @@ What ``fw-offboard fly`` does::
     link.start()       # message rates, arm, stream setpoints, OFFBOARD, confirm from HEARTBEAT
     run(cfg, link, log)  # the one runner loop: receive() -> controller -> send()
     link.finish()      # clean end: disarm after the stop, or AUTO_LOITER in the air
+    # (after Ctrl-C: link.hold(), AUTO_LOITER in the air, throttle 0 on the ground)
     link.close()
 
 Every wait pumps the session (hold setpoints while streaming) and is bounded on the link's
@@ -21,7 +22,7 @@ from collections.abc import Callable
 from fw_offboard import px4
 from fw_offboard.links import LinkLost
 from fw_offboard.links.link_types import AutopilotInfo, MavlinkError
-from fw_offboard.links.session import OFFBOARD_CUSTOM_MODE, MavlinkSession
+from fw_offboard.links.session import OFFBOARD_CUSTOM_MODE, SAFE_BURST, MavlinkSession
 from fw_offboard.mavlink.adapter import (
     MAV_AUTOPILOT_INVALID,
     MAV_TYPE_FIXED_WING,
@@ -31,6 +32,7 @@ from fw_offboard.mavlink.adapter import (
     MavResult,
     message_id,
 )
+from fw_offboard.state import VehicleState
 
 
 def result_name(result: int) -> str:
@@ -130,13 +132,21 @@ class MavlinkLink(MavlinkSession):
                 self._send_setpoint(self._hold_command(st))
         return True
 
-    def start(self) -> None:
+    def start(self, check: Callable[[VehicleState], None] | None = None) -> None:
         """Set message rates, arm, stream setpoints, switch to OFFBOARD and confirm it.
+
+        Parameters
+        ----------
+        check
+            Called with the first telemetry state, before anything is armed or switched;
+            it raises (a :class:`MavlinkError`) to refuse the vehicle as it is, e.g. a
+            landing asked of a vehicle on the runway.
 
         Raises
         ------
         MavlinkError
-            A command refused or not acked, or OFFBOARD not confirmed in time.
+            A command refused or not acked, OFFBOARD not confirmed in time, or what
+            `check` raised.
         LinkLost
             Telemetry stale while starting.
         """
@@ -162,6 +172,8 @@ class MavlinkLink(MavlinkSession):
         # telemetry must flow before anything else
         if not self._wait_for(lambda: self._last_state is not None, self.options.confirm_timeout_s):
             raise MavlinkError(f"no ATTITUDE/LOCAL_POSITION_NED telemetry from {self.url}")
+        if check is not None and self._last_state is not None:
+            check(self._last_state)
         self._streaming = True
         if not self._base_mode & _ARMED:
             result = self._wait_ack(MavCmd.COMPONENT_ARM_DISARM, "arm", 1.0)
@@ -242,24 +254,62 @@ class MavlinkLink(MavlinkSession):
                     last = result_name(result)
                     self._wait_for(lambda: False, 0.5)
                 raise MavlinkError(f"disarm not accepted after the stop ({last})")
-            result = self._wait_ack(
-                MavCmd.DO_SET_MODE,
-                "DO_SET_MODE AUTO_LOITER",
-                _CUSTOM,
-                px4.MAIN_AUTO,
-                px4.SUB_AUTO_LOITER,
-            )
-            if result != MavResult.ACCEPTED:
-                raise MavlinkError(f"AUTO_LOITER refused by the autopilot: {result_name(result)}")
-            loiter = px4.custom_mode(px4.MAIN_AUTO, px4.SUB_AUTO_LOITER)
-            if not self._wait_for(
-                lambda: self._custom_mode == loiter, self.options.confirm_timeout_s
-            ):
-                raise MavlinkError(
-                    f"AUTO_LOITER not confirmed (mode {px4.mode_name(self._custom_mode)})"
-                )
-            self._streaming = False
+            self._loiter()
             return "switched to AUTO_LOITER"
+        finally:
+            self._streaming = False
+            self._commanding = False
+
+    def _loiter(self) -> None:
+        """DO_SET_MODE AUTO_LOITER (1, 4, 3), streaming trim holds until a HEARTBEAT shows it."""
+        result = self._wait_ack(
+            MavCmd.DO_SET_MODE,
+            "DO_SET_MODE AUTO_LOITER",
+            _CUSTOM,
+            px4.MAIN_AUTO,
+            px4.SUB_AUTO_LOITER,
+        )
+        if result != MavResult.ACCEPTED:
+            raise MavlinkError(f"AUTO_LOITER refused by the autopilot: {result_name(result)}")
+        loiter = px4.custom_mode(px4.MAIN_AUTO, px4.SUB_AUTO_LOITER)
+        if not self._wait_for(lambda: self._custom_mode == loiter, self.options.confirm_timeout_s):
+            raise MavlinkError(
+                f"AUTO_LOITER not confirmed (mode {px4.mode_name(self._custom_mode)})"
+            )
+
+    def hold(self) -> str:
+        """After an interrupt: hand the vehicle to PX4 rather than leave it to a failsafe.
+
+        In the air: DO_SET_MODE AUTO_LOITER (PX4's Hold: base mode 1 = custom, main mode 4
+        = AUTO, sub mode 3 = LOITER), streaming trim holds until a HEARTBEAT shows it, so
+        the autopilot never sees the offboard signal stop while in OFFBOARD. On the ground:
+        throttle 0 (a burst, as for a lost link), commanding stopped.
+
+        Returns
+        -------
+        str
+            What was done.
+
+        Raises
+        ------
+        MavlinkError
+            AUTO_LOITER refused or not confirmed within ``confirm_timeout_s``.
+        """
+        if self.lost_reason is not None or self.info is None:
+            return "no hand-over: link lost"
+        if not self._base_mode & _ARMED:
+            return "disarmed: nothing to hand over"
+        self._monitor = False
+        st = self._last_state
+        try:
+            if st is not None and st.on_ground:
+                cut = self._hold_command(st, thrust_override=0.0)
+                for _ in range(SAFE_BURST):
+                    self._send_setpoint(cut)
+                return "on the ground: throttle 0 sent, commanding stopped"
+            self._streaming = True
+            self._loiter()
+            return "in the air: handed to PX4's Hold (AUTO_LOITER, confirmed by HEARTBEAT)"
         finally:
             self._streaming = False
             self._commanding = False
