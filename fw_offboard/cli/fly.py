@@ -359,11 +359,11 @@ def _scenario_check(scenario: str) -> Any:
 
 
 def _hand_over(link: MavlinkLink) -> str:
-    """After Ctrl-C: PX4's Hold in the air (`MavlinkLink.hold`); what was done, in words."""
+    """After Ctrl-C: PX4's Hold in the air (`MavlinkLink.hand_to_hold`); what was done, in words."""
     if link.info is None:
         return "no autopilot reached yet: nothing commanded"
     try:
-        return link.hold()
+        return link.hand_to_hold()
     except (MavlinkError, LinkLost) as exc:
         return f"hand-over to PX4's Hold failed ({exc}); autopilot failsafe in charge"
     except KeyboardInterrupt:  # a second Ctrl-C: give up at once

@@ -7,7 +7,7 @@ What ``fw-offboard fly`` does::
     link.start()       # message rates, arm, stream setpoints, OFFBOARD, confirm from HEARTBEAT
     run(cfg, link, log)  # the one runner loop: receive() -> controller -> send()
     link.finish()      # clean end: disarm after the stop, or AUTO_LOITER in the air
-    # (after Ctrl-C: link.hold(), AUTO_LOITER in the air, throttle 0 on the ground)
+    # (after Ctrl-C: link.hand_to_hold(), AUTO_LOITER in the air, throttle 0 on the ground)
     link.close()
 
 Every wait pumps the session (hold setpoints while streaming) and is bounded on the link's
@@ -277,7 +277,7 @@ class MavlinkLink(MavlinkSession):
                 f"AUTO_LOITER not confirmed (mode {px4.mode_name(self._custom_mode)})"
             )
 
-    def hold(self) -> str:
+    def hand_to_hold(self) -> str:
         """After an interrupt: hand the vehicle to PX4 rather than leave it to a failsafe.
 
         In the air: DO_SET_MODE AUTO_LOITER (PX4's Hold: base mode 1 = custom, main mode 4
