@@ -49,7 +49,7 @@ def add_parser(sub: Any) -> None:
     camp = sub.add_parser("campaign", help="many dispersed runs, with statistics and a report")
     csub = camp.add_subparsers(dest="campaign_command", required=True)
     run = csub.add_parser("run", help="fly a campaign spec (or complete one with --resume)")
-    run.add_argument("spec", type=Path, metavar="SPEC.toml")
+    run.add_argument("spec", type=Path, metavar="SPEC.toml", help="the campaign spec (TOML)")
     run.add_argument("--out", type=Path, required=True, metavar="DIR", help="campaign folder")
     run.add_argument("--n", type=_whole, default=None, metavar="N", help="runs (spec's n)")
     run.add_argument("--seed", type=_whole, default=None, metavar="S", help="campaign seed")
@@ -59,7 +59,9 @@ def add_parser(sub: Any) -> None:
     run.add_argument(
         "--scheduler", default=None, metavar="ADDRESS", help="Dask scheduler, tcp://HOST:8786"
     )
-    run.add_argument("--batch-size", type=_positive, default=None, metavar="B")
+    run.add_argument(
+        "--batch-size", type=_positive, default=None, metavar="B", help="runs per task"
+    )
     run.add_argument(
         "--connect-timeout",
         type=float,
@@ -69,8 +71,8 @@ def add_parser(sub: Any) -> None:
     )
     run.add_argument("--resume", action="store_true", help="complete the campaign in --out")
     rep = csub.add_parser("replay", help="fly one run of a campaign alone, with full logs")
-    rep.add_argument("dir", type=Path, metavar="DIR")
-    rep.add_argument("run", type=_whole, metavar="RUN")
+    rep.add_argument("dir", type=Path, metavar="DIR", help="the campaign's folder")
+    rep.add_argument("run", type=_whole, metavar="RUN", help="the run's index (its row)")
     rep.add_argument("--out", type=Path, required=True, metavar="D", help="output folder")
     rep.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
 
