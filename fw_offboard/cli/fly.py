@@ -253,8 +253,12 @@ def run_fly(
         if log is not None:
             for e in link.drain_events():
                 log.event(e)
-            log.finish(summary)
+            done = log.finish(summary)
             log = None
+            if done.complete and out is not None:  # the figures the embedded run draws
+                from fw_offboard.plots import plot_run
+
+                plot_run(out)
         if link.lost_reason is not None:
             _err(f"link lost: {link.lost_reason} ({link.safe_action})")
         elif end_refused:

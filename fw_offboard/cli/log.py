@@ -7,7 +7,8 @@
   instance or message type (`fw_offboard.logs.export`).
 - ``log merge OFFBOARD.ulg PLANT.ulg --out DIR``: law (offboard side) and truth (plant side)
   of one flight on one time base (`fw_offboard.logs.merge`).
-- ``log plot FILE [--out DIR]``: the paper-style figures and ``summary.png``
+- ``log plot FILE [PLANT_FILE] [--out DIR] [--degrees] [--format svg]``: the figures and
+  ``summary.png``; two files (offboard and plant side) are merged on their time base
   (`fw_offboard.logs.plot`).
 
 Reading ULogs uses pyulog (PX4's own reader). Errors are one line on stderr with exit
@@ -77,8 +78,15 @@ def add_subparser(sub: Any) -> None:
     add_out_option(mg, "folder for merged.csv and merged.ulg", required=True)
     mg.add_argument("--plant-offset-us", type=int, default=0, help="added to plant timestamps")
     pl = cmds.add_parser("plot", help="paper-style figures and a summary page from a ULog")
-    pl.add_argument("file", type=Path)
+    pl.add_argument(
+        "file",
+        type=Path,
+        nargs="+",
+        help="a project ULog, or the offboard-side and plant-side ULogs of one flight",
+    )
     add_out_option(pl, "default: next to FILE")
+    pl.add_argument("--degrees", action="store_true", help="angles in degrees (default rad)")
+    pl.add_argument("--format", choices=("png", "svg"), default="png", help="figure format")
 
 
 def _client(args: argparse.Namespace) -> tuple[LogClient, MavlinkLogLink]:
@@ -178,8 +186,8 @@ def run(args: argparse.Namespace) -> int:
             print("\n".join(str(p) for p in paths))
             return EXIT_OK
         if cmd == "plot":
-            out = args.out or Path(args.file).parent
-            paths = plot_log(args.file, out)
+            out = args.out or Path(args.file[0]).parent
+            paths = plot_log(args.file, out, degrees=args.degrees, fmt=args.format)
             print("\n".join(str(p) for p in paths))
             return EXIT_OK
     except (LogToolError, LogDownloadError) as exc:

@@ -3,17 +3,19 @@ page (phases, altitude, airspeed, sink rate at touchdown) from a project ULog.""
 
 from __future__ import annotations
 
+import json
 import math
 import os
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from fw_offboard.logs.atomic import part_path
-from fw_offboard.logs.flight_log import PLANT_TOPIC
-from fw_offboard.logs.merge import ulog_columns
-from fw_offboard.logs.ulog_read import LogToolError
+from fw_offboard.logs.flight_log import LAW_TOPIC, PLANT_TOPIC
+from fw_offboard.logs.merge import merge_columns, ulog_columns
+from fw_offboard.logs.ulog_read import LogToolError, read_ulog, topic_arrays
 from fw_offboard.records import Phase
 
 
@@ -95,29 +97,65 @@ def plot_summary(cols: dict[str, np.ndarray], path: Path, title: str) -> Path:
     axes[0].set_title(title, fontsize=10)
     fig.tight_layout()
     tmp = part_path(path)
-    fig.savefig(tmp, dpi=110, format="png")
+    fig.savefig(tmp, dpi=110, format=path.suffix.lstrip(".") or "png")
     plt.close(fig)
     os.replace(tmp, path)
     return path
 
 
-def plot_log(path: Path, out_dir: Path) -> list[Path]:
-    """The figures of `fw_offboard.plots` and ``summary.png`` from a project ULog.
+def log_columns(paths: Path | Sequence[Path]) -> tuple[dict[str, np.ndarray], list[Path]]:
+    """``flight.csv``-layout columns of one project ULog, or of two (offboard and plant side
+    of one flight, in either order) merged on their time base (`merge_columns`)."""
+    files = [Path(paths)] if isinstance(paths, str | Path) else [Path(p) for p in paths]
+    if not 1 <= len(files) <= 2:
+        raise LogToolError(f"log plot takes one or two ULogs, got {len(files)}")
+    for f in files:
+        if not f.is_file():
+            raise LogToolError(f"{f}: no such file")
+    if len(files) == 1:
+        return ulog_columns(files[0]), files
+    law = plant = None
+    for f in files:
+        ulog = read_ulog(f, [LAW_TOPIC, PLANT_TOPIC])
+        law = law if law is not None else topic_arrays(ulog, LAW_TOPIC)
+        plant = plant if plant is not None else topic_arrays(ulog, PLANT_TOPIC)
+    if law is None or plant is None:
+        missing = LAW_TOPIC if law is None else PLANT_TOPIC
+        raise LogToolError(f"no {missing} in {files[0]} or {files[1]}")
+    return merge_columns(law, plant), files
 
-    ``states.png`` (whole run), ``takeoff.png`` / ``landing.png`` (when there is a lift-off /
-    touchdown) and ``summary.png``; returns the paths written.
+
+def plot_log(
+    path: Path | Sequence[Path], out_dir: Path, *, degrees: bool = False, fmt: str = "png"
+) -> list[Path]:
+    """The figures of `fw_offboard.plots` and ``summary.png`` from a project ULog (or the
+    offboard-side and plant-side ULogs of one flight, merged).
+
+    ``states`` (whole run), ``takeoff`` / ``landing`` (when there is a lift-off /
+    touchdown) and ``summary.png``; returns the paths written. The titles name the scenario
+    and the run (the log's folder); ``summary.json`` next to the first log, when present,
+    gives the planned touchdown point.
     """
     from fw_offboard.plots import plot_columns
+    from fw_offboard.plots.context import context_for, ulog_config
 
-    if not Path(path).is_file():
-        raise LogToolError(f"{path}: no such file")
-    cols = ulog_columns(path)
+    cols, files = log_columns(path)
     if len(cols["timestamp"]) < 2:
-        raise LogToolError(f"{path}: too few samples to plot")
+        raise LogToolError(f"{files[0]}: too few samples to plot")
     if np.all(np.isnan(cols["alt_m"])):
-        raise LogToolError(f"{path}: no {PLANT_TOPIC} data to plot (use log merge first)")
+        raise LogToolError(
+            f"{files[0]}: no {PLANT_TOPIC} data to plot (give the plant-side log too: "
+            "log plot OFFBOARD.ulg PLANT.ulg)"
+        )
     out_dir.mkdir(parents=True, exist_ok=True)
-    stem = Path(path).name.removesuffix(".part").removesuffix(".ulg")
-    written = plot_columns(cols, out_dir, f"States and control inputs ({stem})")
-    written.append(plot_summary(cols, out_dir / "summary.png", f"Flight summary ({stem})"))
+    summary: dict[str, object] = {}
+    side = files[0].parent / "summary.json"
+    if side.is_file():
+        summary = json.loads(side.read_text(encoding="utf-8"))
+    scenario = summary.get("scenario")
+    cfg = ulog_config(files[0], scenario if isinstance(scenario, str) else None)
+    run = files[0].resolve().parent.name
+    ctx = context_for(cfg, summary, run, degrees=degrees, fmt=fmt)
+    written = plot_columns(cols, out_dir, ctx=ctx)
+    written.append(plot_summary(cols, out_dir / f"summary.{fmt}", ctx.title("Flight summary")))
     return written
