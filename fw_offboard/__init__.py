@@ -1,24 +1,21 @@
 """fw-offboard: runway take-off and landing of a small fixed-wing with the unified controller.
 
-The Python API (`fw_offboard.api`): ``simulate(config_or_overrides) -> Flight`` and
-``load_flight(path) -> Flight``; imported on first use, so ``import fw_offboard`` stays light.
+The Python API (`fw_offboard.api`, ``docs/api.md``): ``simulate(config_or_overrides) ->
+Flight`` and ``load_flight(path) -> Flight``. They are imported on first use, so
+``import fw_offboard`` stays light and the package imports no module of its own.
 """
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any
+import importlib
+from typing import Any
 
 __version__ = "0.1.0"
 __all__ = ["Flight", "load_flight", "simulate"]
 
-if TYPE_CHECKING:
-    from fw_offboard.api import Flight, load_flight, simulate
-
 
 def __getattr__(name: str) -> Any:
-    """The API names, imported from `fw_offboard.api` when first asked for."""
+    """The API names, from `fw_offboard.api` when first asked for."""
     if name in __all__:
-        from fw_offboard import api
-
-        return getattr(api, name)
+        return getattr(importlib.import_module("fw_offboard.api"), name)
     raise AttributeError(f"module 'fw_offboard' has no attribute {name!r}")

@@ -10,7 +10,7 @@ import pytest
 from pyulog import ULog
 
 from fw_offboard.cli import main
-from fw_offboard.records import LawRecord, PlantRecord, field_names
+from fw_offboard.records import LawRecord, Phase, PlantRecord, field_names
 
 
 @pytest.fixture(scope="module")
@@ -62,7 +62,8 @@ def test_demo_writes_and_reads_back(demo_dir):
     with open(demo_dir / "flight.csv", newline="") as fh:
         rows = list(csv.DictReader(fh))
     expected = ["timestamp", *field_names(PlantRecord)[1:], *field_names(LawRecord)[1:]]
-    assert list(rows[0].keys()) == expected
+    assert list(rows[0].keys()) == [*expected, "phase_name"]
+    assert {r["phase_name"] for r in rows} == {p.name for p in Phase}
     assert len(rows) > 1000
     assert {int(r["phase"]) for r in rows} == set(range(10))
 

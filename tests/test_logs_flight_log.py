@@ -142,8 +142,16 @@ def test_ulog_px4_topics(tmp_path: Path) -> None:
     ulog = ULog(str(tmp_path / "flight.ulg"))
     assert not ulog.file_corruption
     assert ulog.msg_info_dict["fw_side"] == "embedded"
-    assert ulog.initial_parameters == {"FW_T_MAX": 20.0, "FW_MODE": 2}
+    assert ulog.initial_parameters == {"MAV_TYPE": 1, "FW_T_MAX": 20.0, "FW_MODE": 2}
     assert {d.name for d in ulog.data_list} == {
+        "vehicle_gps_position",
+        "vehicle_global_position",
+        "vehicle_air_data",
+        "airspeed",
+        "sensor_combined",
+        "actuator_motors",
+        "vehicle_thrust_setpoint",
+        "tecs_status",
         "vehicle_local_position",
         "vehicle_attitude",
         "vehicle_angular_velocity",
@@ -235,12 +243,13 @@ def test_csv_columns_and_values(tmp_path: Path) -> None:
     assert header[:3] == ["timestamp", "x_m", "alt_m"]
     assert header.index("pitch_accel_radps2") < header.index("wind_headwind_mps")
     assert header.index("wind_updraft_mps") < header.index("phase")
-    assert header[-1] == "thrust_saturated" and "timestamp" not in header[1:]
-    assert len(header) == 1 + 15 + 12
+    assert header[-2:] == ["thrust_saturated", "phase_name"] and "timestamp" not in header[1:]
+    assert len(header) == 1 + 15 + 12 + 1
     rows = _csv(tmp_path / "flight.csv")
     assert [int(r["timestamp"]) for r in rows] == [T0 + DT * k for k in range(N)]
     assert [float(r["x_m"]) for r in rows] == [plant(k).x_m for k in range(N)]  # exact
     assert [r["phase"] for r in rows] == ["2", "3", "3", "3", "3"]
+    assert [r["phase_name"] for r in rows] == ["ROTATION"] + ["CLIMB"] * 4
     assert float(rows[4]["e1"]) == law(4).e1
 
 
@@ -263,7 +272,7 @@ def test_nonmonotonic_samples_dropped_from_ulog(tmp_path: Path) -> None:
     log = FlightLogWriter(tmp_path, side="embedded", parameters={}, px4_intervals_us={})
     for k in (0, 2, 1, 3):
         log.write_step(vehicle(k), None, None, None)
-    assert log.nonmonotonic_dropped == 5  # five vehicle topics at the step back in time
+    assert log.nonmonotonic_dropped == 10  # ten vehicle topics at the step back in time
     log.finish({})
     lp = ULog(str(tmp_path / "flight.ulg")).get_dataset("vehicle_local_position")
     assert lp.data["timestamp"].tolist() == [T0, T0 + 2 * DT, T0 + 3 * DT]

@@ -15,9 +15,13 @@ the flight loop. The writer sets ``degraded`` and ``degraded_reason``, closes it
 
 from __future__ import annotations
 
+import functools
 import json
 import logging
 import math
+import re
+import subprocess
+import uuid
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, fields
 from operator import attrgetter
@@ -29,7 +33,7 @@ from fw_offboard.logs import px4_topics as px4
 from fw_offboard.logs.atomic import LogWriteError, atomic_write_text, part_path
 from fw_offboard.logs.csv_log import CsvLogWriter
 from fw_offboard.logs.ulog import ULogWriter
-from fw_offboard.records import EventRecord, LawRecord, PlantRecord, field_names
+from fw_offboard.records import EventRecord, LawRecord, Phase, PlantRecord, field_names
 from fw_offboard.state import Command, VehicleState
 
 _log = logging.getLogger(__name__)
@@ -77,8 +81,55 @@ def _row_format(record_type: type) -> str:
 
 _PLANT_FORMAT = _row_format(PlantRecord)
 _LAW_FORMAT = _row_format(LawRecord)
-#: Columns of ``flight.csv``.
+#: The numeric columns of ``flight.csv`` (and of ``log merge``'s ``merged.csv``).
 CSV_COLUMNS: tuple[str, ...] = ("timestamp", *_PLANT_FIELDS, *_LAW_FIELDS)
+#: Columns of ``flight.csv``: the numeric ones, then ``phase_name`` (the law's phase by
+#: name; empty where no law was logged).
+FLIGHT_CSV_COLUMNS: tuple[str, ...] = (*CSV_COLUMNS, "phase_name")
+
+
+def phase_name(number: int) -> str:
+    """The name of a logged phase number (the number itself if `Phase` has no such member)."""
+    try:
+        return Phase(number).name
+    except ValueError:
+        return str(number)
+
+
+def phase_info() -> dict[str, str]:
+    """ULog info ``fw_phase_<number>`` = name, one per `Phase` member."""
+    return {f"fw_phase_{p.value}": p.name for p in Phase}
+
+
+@functools.cache
+def git_commit() -> str | None:
+    """The git commit hash of the checkout the package runs from, or None (not a checkout,
+    no git)."""
+    root = Path(__file__).resolve().parents[2]
+    try:
+        done = subprocess.run(
+            ["git", "-C", str(root), "rev-parse", "HEAD"],
+            capture_output=True,
+            text=True,
+            timeout=5,
+            check=False,
+        )
+    except (OSError, subprocess.SubprocessError):
+        return None
+    sha = done.stdout.strip()
+    return sha if done.returncode == 0 and re.fullmatch(r"[0-9a-f]{40}", sha) else None
+
+
+def identity_info(side: str) -> dict[str, str | int | None]:
+    """``ver_sw`` (the git commit; None drops it, rather than a version Flight Review would
+    link as a commit), ``ver_hw``, ``sys_uuid`` and ``ver_data_format`` (2: SensorGps in
+    degrees) of a log written by `side`."""
+    return {
+        "ver_sw": git_commit(),
+        "ver_hw": f"FW_OFFBOARD_{side.upper()}",
+        "sys_uuid": uuid.uuid5(uuid.NAMESPACE_URL, f"fw-offboard/{side}").hex,
+        "ver_data_format": 2,
+    }
 
 
 @dataclass(frozen=True, slots=True)
@@ -173,7 +224,7 @@ class FlightLogWriter:
         *,
         side: str,
         parameters: Mapping[str, int | float] | None = None,
-        info: Mapping[str, str | int] | None = None,
+        info: Mapping[str, str | int | None] | None = None,
         start_timestamp_us: int = 0,
         overwrite: bool = False,
         fsync: bool = True,
@@ -202,13 +253,15 @@ class FlightLogWriter:
         for p in finals:
             p.unlink()
 
+        params = {"MAV_TYPE": px4.MAV_TYPE_FIXED_WING, **(parameters or {})}
         self._ulog = ULogWriter(
             self.ulog_path,
             start_timestamp_us=start_timestamp_us,
-            info={"fw_side": side, **(info or {})},
-            parameters=parameters,
+            info={**identity_info(side), **phase_info(), "fw_side": side, **(info or {})},
+            parameters=params,
             fsync=fsync,
         )
+        rho = float(params.get("environment_rho_kgpm3", math.nan))
         add = self._ulog.add_topic
         self._vehicle_topics: tuple[tuple[int, Callable[[VehicleState], tuple]], ...] = tuple(
             (add(t.name, t.fields), row)
@@ -218,6 +271,11 @@ class FlightLogWriter:
                 (px4.VEHICLE_ANGULAR_VELOCITY, px4.angular_velocity_row),
                 (px4.VEHICLE_STATUS, px4.vehicle_status_row),
                 (px4.AIRSPEED_VALIDATED, px4.airspeed_validated_row),
+                (px4.VEHICLE_GPS_POSITION, px4.gps_position_row),
+                (px4.VEHICLE_GLOBAL_POSITION, px4.global_position_row),
+                (px4.VEHICLE_AIR_DATA, lambda v: px4.air_data_row(v, rho)),
+                (px4.AIRSPEED, px4.airspeed_row),
+                (px4.SENSOR_COMBINED, px4.sensor_combined_row),
             )
         )
         self._command_topics: tuple[tuple[int, Callable[[Command], tuple]], ...] = tuple(
@@ -225,8 +283,11 @@ class FlightLogWriter:
             for t, row in (
                 (px4.VEHICLE_ATTITUDE_SETPOINT, px4.attitude_setpoint_row),
                 (px4.VEHICLE_RATES_SETPOINT, px4.rates_setpoint_row),
+                (px4.ACTUATOR_MOTORS, px4.actuator_motors_row),
+                (px4.VEHICLE_THRUST_SETPOINT, px4.thrust_setpoint_row),
             )
         )
+        self._tecs_id = add(px4.TECS_STATUS.name, px4.TECS_STATUS.fields)
         intervals = px4.PX4_LOGGER_INTERVALS_US if px4_intervals_us is None else px4_intervals_us
         self._interval_us = [intervals.get(t.name, 0) for t in self._ulog.topics]
         self._next_us = [start_timestamp_us] * len(self._interval_us)
@@ -239,9 +300,10 @@ class FlightLogWriter:
         self._plant_values = attrgetter(*_PLANT_FIELDS)
         self._law_values = attrgetter(*_LAW_FIELDS)
         self._no_plant_cells = "," * (len(_PLANT_FIELDS) - 1)
-        self._no_law_cells = "," * (len(_LAW_FIELDS) - 1)
+        self._no_law_cells = "," * len(_LAW_FIELDS)  # and an empty phase_name
+        self._phase_names = functools.cache(phase_name)
         try:
-            self._csv = CsvLogWriter(self.csv_path, CSV_COLUMNS, fsync=fsync)
+            self._csv = CsvLogWriter(self.csv_path, FLIGHT_CSV_COLUMNS, fsync=fsync)
         except OSError:
             self._ulog.abort()
             raise
@@ -293,6 +355,10 @@ class FlightLogWriter:
                         put(topic_id, tc, command_row(command))
                     elif tc < last[topic_id]:
                         self._nonmonotonic(topic_id, tc)
+            tecs = self._tecs_id
+            if ts >= due[tecs]:
+                due[tecs] = ts + every[tecs]
+                put(tecs, ts, px4.tecs_status_row(vehicle, law.u_d_mps if law else math.nan))
             if plant is not None:
                 plant_values = self._plant_values(plant)
                 put(self._plant_id, plant.timestamp, plant_values)
@@ -302,7 +368,7 @@ class FlightLogWriter:
             if law is not None:
                 law_values = self._law_values(law)
                 put(self._law_id, law.timestamp, law_values)
-                law_cells = _LAW_FORMAT % law_values
+                law_cells = f"{_LAW_FORMAT % law_values},{self._phase_names(law.phase)}"
             else:
                 law_cells = self._no_law_cells
             self._csv.write_line(f"{ts},{plant_cells},{law_cells}\n")

@@ -264,7 +264,8 @@ class ULogWriter(StreamedFile):
     info : Mapping[str, str | int], optional
         Info messages; str values are written as ``char[N]``, int values as ``int32_t``.
         ``sys_name`` (default ``"fw-offboard"``), ``ver_sw`` (default the package version)
-        and ``time_ref_utc`` (default 0) are always written.
+        and ``time_ref_utc`` (default 0) are written unless given as None (which leaves a
+        key out).
     parameters : Mapping[str, int | float], optional
         Initial parameters: ints as ``int32_t``, floats as ``float``.
     fsync : bool
@@ -291,23 +292,24 @@ class ULogWriter(StreamedFile):
         path: Path,
         *,
         start_timestamp_us: int = 0,
-        info: Mapping[str, str | int] | None = None,
+        info: Mapping[str, str | int | None] | None = None,
         parameters: Mapping[str, int | float] | None = None,
         fsync: bool = True,
     ) -> None:
         if not isinstance(start_timestamp_us, int) or start_timestamp_us < 0:
             raise ULogFormatError(f"start timestamp must be an int >= 0: {start_timestamp_us!r}")
-        all_info: dict[str, str | int] = {
+        all_info: dict[str, str | int | None] = {
             "sys_name": "fw-offboard",
             "ver_sw": package_version(),
             "time_ref_utc": 0,
         }
         all_info.update(info or {})
+        kept = {k: v for k, v in all_info.items() if v is not None}  # None: leave it out
         chunks = [
             HEADER_MAGIC + bytes((FILE_VERSION,)) + struct.pack("<Q", start_timestamp_us),
             _message("B", bytes(16) + struct.pack("<3Q", 0, 0, 0)),
         ]
-        chunks += [_info_message(k, v) for k, v in all_info.items()]
+        chunks += [_info_message(k, v) for k, v in kept.items()]
         chunks += [_parameter_message(k, v) for k, v in (parameters or {}).items()]
         self._topics: list[ULogTopic] = []
         self._packers: list[_Packer] = []
