@@ -19,9 +19,6 @@ import functools
 import json
 import logging
 import math
-import re
-import subprocess
-import uuid
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, fields
 from operator import attrgetter
@@ -32,8 +29,9 @@ from typing import Protocol
 from fw_offboard.logs import px4_topics as px4
 from fw_offboard.logs.atomic import LogWriteError, atomic_write_text, part_path
 from fw_offboard.logs.csv_log import CsvLogWriter
+from fw_offboard.logs.log_identity import identity_info, phase_info, phase_name
 from fw_offboard.logs.ulog import ULogWriter
-from fw_offboard.records import EventRecord, LawRecord, Phase, PlantRecord, field_names
+from fw_offboard.records import EventRecord, LawRecord, PlantRecord, field_names
 from fw_offboard.state import Command, VehicleState
 
 _log = logging.getLogger(__name__)
@@ -86,50 +84,6 @@ CSV_COLUMNS: tuple[str, ...] = ("timestamp", *_PLANT_FIELDS, *_LAW_FIELDS)
 #: Columns of ``flight.csv``: the numeric ones, then ``phase_name`` (the law's phase by
 #: name; empty where no law was logged).
 FLIGHT_CSV_COLUMNS: tuple[str, ...] = (*CSV_COLUMNS, "phase_name")
-
-
-def phase_name(number: int) -> str:
-    """The name of a logged phase number (the number itself if `Phase` has no such member)."""
-    try:
-        return Phase(number).name
-    except ValueError:
-        return str(number)
-
-
-def phase_info() -> dict[str, str]:
-    """ULog info ``fw_phase_<number>`` = name, one per `Phase` member."""
-    return {f"fw_phase_{p.value}": p.name for p in Phase}
-
-
-@functools.cache
-def git_commit() -> str | None:
-    """The git commit hash of the checkout the package runs from, or None (not a checkout,
-    no git)."""
-    root = Path(__file__).resolve().parents[2]
-    try:
-        done = subprocess.run(
-            ["git", "-C", str(root), "rev-parse", "HEAD"],
-            capture_output=True,
-            text=True,
-            timeout=5,
-            check=False,
-        )
-    except (OSError, subprocess.SubprocessError):
-        return None
-    sha = done.stdout.strip()
-    return sha if done.returncode == 0 and re.fullmatch(r"[0-9a-f]{40}", sha) else None
-
-
-def identity_info(side: str) -> dict[str, str | int | None]:
-    """``ver_sw`` (the git commit; None drops it, rather than a version Flight Review would
-    link as a commit), ``ver_hw``, ``sys_uuid`` and ``ver_data_format`` (2: SensorGps in
-    degrees) of a log written by `side`."""
-    return {
-        "ver_sw": git_commit(),
-        "ver_hw": f"FW_OFFBOARD_{side.upper()}",
-        "sys_uuid": uuid.uuid5(uuid.NAMESPACE_URL, f"fw-offboard/{side}").hex,
-        "ver_data_format": 2,
-    }
 
 
 @dataclass(frozen=True, slots=True)
