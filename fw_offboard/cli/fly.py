@@ -325,8 +325,12 @@ def run_fly(
         if log is not None:
             for e in link.drain_events():
                 log.event(e)
-            log.finish(summary)
+            done = log.finish(summary)
             log = None
+            if done.complete and out is not None:  # the figures the embedded run draws
+                from fw_offboard.plots import plot_run
+
+                plot_run(out)
         if interrupted:
             _err(f"interrupted: {clean_end}")
         elif link.lost_reason is not None:

@@ -12,8 +12,8 @@ is ``(cos(pitch/2), 0, sin(pitch/2), 0)`` in PX4's (w, x, y, z) order.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
+from fw_offboard.logs.topic_definition import TopicDefinition
 from fw_offboard.px4 import nav_state, quaternion_from_pitch
 from fw_offboard.state import Command, VehicleState
 
@@ -28,14 +28,6 @@ MAV_TYPE_FIXED_WING = 1
 AIRSPEED_SOURCE_SENSOR_1 = 1
 
 _NAN = math.nan
-
-
-@dataclass(frozen=True, slots=True)
-class TopicDefinition:
-    """A topic's name and its ``(type, name)`` fields, without the timestamp."""
-
-    name: str
-    fields: tuple[tuple[str, str], ...]
 
 
 VEHICLE_LOCAL_POSITION = TopicDefinition(
@@ -96,6 +88,7 @@ VEHICLE_ATTITUDE_SETPOINT = TopicDefinition(
         ("float", "yaw_body"),
         ("float[4]", "q_d"),
         ("float[3]", "thrust_body"),
+        ("float", "yaw_sp_move_rate"),
     ),
 )
 
@@ -119,6 +112,7 @@ VEHICLE_STATUS = TopicDefinition(
         ("bool", "failsafe"),
         ("bool", "is_vtol"),
         ("uint8_t", "system_type"),
+        ("bool", "failsafe_and_user_took_over"),
     ),
 )
 
@@ -129,6 +123,7 @@ AIRSPEED_VALIDATED = TopicDefinition(
         ("float", "calibrated_airspeed_m_s"),
         ("float", "true_airspeed_m_s"),
         ("int8_t", "airspeed_source"),
+        ("bool", "airspeed_sensor_measurement_valid"),
     ),
 )
 
@@ -150,7 +145,8 @@ PX4_TOPICS: tuple[TopicDefinition, ...] = (
 PX4_LOGGER_INTERVALS_US: dict[str, int] = {
     "vehicle_local_position": 100_000,
     "vehicle_attitude": 50_000,
-    "vehicle_angular_velocity": 20_000,
+    # every step (PX4's high-rate profile): Flight Review's FFT/PSD plots need >= 100 Hz
+    "vehicle_angular_velocity": 0,
     "vehicle_attitude_setpoint": 50_000,
     "vehicle_rates_setpoint": 20_000,
     "vehicle_status": 1_000_000,
@@ -181,12 +177,12 @@ def local_position_row(v: VehicleState) -> tuple:
         _NAN,
         _NAN,
         0.0,
-        False,
-        False,
+        True,  # xy_global: referenced to HOME
+        True,  # z_global
         0,
-        0.0,
-        0.0,
-        0.0,
+        HOME.lat_deg,
+        HOME.lon_deg,
+        HOME.alt_amsl_m,
         True,
         v.alt_m,
     )
@@ -222,6 +218,7 @@ def vehicle_status_row(v: VehicleState) -> tuple:
         v.failsafe,
         False,  # is_vtol
         MAV_TYPE_FIXED_WING,
+        False,  # failsafe_and_user_took_over: no pilot in the loop
     )
 
 
@@ -231,7 +228,7 @@ def airspeed_validated_row(v: VehicleState) -> tuple:
     Near sea level at take-off and landing speeds IAS, CAS and TAS are taken as equal.
     """
     a = v.airspeed_mps
-    return (a, a, a, AIRSPEED_SOURCE_SENSOR_1)
+    return (a, a, a, AIRSPEED_SOURCE_SENSOR_1, True)
 
 
 def attitude_setpoint_row(c: Command) -> tuple:
@@ -242,9 +239,55 @@ def attitude_setpoint_row(c: Command) -> tuple:
         0.0,
         pitch_to_quaternion(c.pitch_sp_rad),
         (c.throttle, 0.0, 0.0),
+        0.0,  # yaw_sp_move_rate: the heading is held along the runway
     )
 
 
 def rates_setpoint_row(c: Command) -> tuple:
     """`vehicle_rates_setpoint` of a command: pitch-rate setpoint, thrust_body[0] = throttle."""
     return (0.0, c.pitch_rate_sp_radps, 0.0, (c.throttle, 0.0, 0.0), False)
+
+
+# Flight Review's topics (their own module), re-exported here with their intervals.
+from fw_offboard.logs.px4_flight_review import (  # noqa: E402
+    ACTUATOR_MOTORS,
+    AIRSPEED,
+    FLIGHT_REVIEW_INTERVALS_US,
+    HOME,
+    SENSOR_COMBINED,
+    TECS_STATUS,
+    VEHICLE_AIR_DATA,
+    VEHICLE_GLOBAL_POSITION,
+    VEHICLE_GPS_POSITION,
+    VEHICLE_THRUST_SETPOINT,
+    actuator_motors_row,
+    air_data_row,
+    airspeed_row,
+    global_position_row,
+    gps_position_row,
+    sensor_combined_row,
+    tecs_status_row,
+    thrust_setpoint_row,
+)
+
+PX4_LOGGER_INTERVALS_US.update(FLIGHT_REVIEW_INTERVALS_US)
+__all__ = [
+    "TopicDefinition",
+    "ACTUATOR_MOTORS",
+    "AIRSPEED",
+    "HOME",
+    "SENSOR_COMBINED",
+    "TECS_STATUS",
+    "VEHICLE_AIR_DATA",
+    "VEHICLE_GLOBAL_POSITION",
+    "VEHICLE_GPS_POSITION",
+    "VEHICLE_THRUST_SETPOINT",
+    "actuator_motors_row",
+    "air_data_row",
+    "airspeed_row",
+    "global_position_row",
+    "gps_position_row",
+    "sensor_combined_row",
+    "tecs_status_row",
+    "thrust_setpoint_row",
+]
