@@ -10,6 +10,10 @@ import pytest
 
 CORE = [
     "fw_offboard.config",
+    "fw_offboard.config_sections",
+    "fw_offboard.decisions",
+    "fw_offboard.guidance",
+    "sim_plant.wind",
     "fw_offboard.airframe",
     "fw_offboard.law",
     "fw_offboard.reference",

@@ -89,7 +89,7 @@ def test_the_core_does_not_import_the_command_line():
 
 
 def test_the_shared_cli_options_import_only_the_shared_kernel():
-    allowed = {"fw_offboard.config", "fw_offboard.mavlink.adapter"}
+    allowed = {"fw_offboard.config", "fw_offboard.config_sections", "fw_offboard.mavlink.adapter"}
     project = {m for m in SOURCES["fw_offboard/cli/options.py"] if m.split(".")[0] in PACKAGES}
     assert project <= allowed
 
@@ -111,6 +111,9 @@ PURE = [
     "sim_plant/sensors.py",
     "sim_plant/constants.py",
     "fw_offboard/px4_setpoint.py",
+    "fw_offboard/config_sections.py",
+    "fw_offboard/decisions.py",
+    "sim_plant/wind.py",
     "sim_plant/px4_shell/setpoint_filter.py",
     "hil/sensors.py",
     "hil/bridge.py",
