@@ -198,7 +198,7 @@ class Reference:
     accel_max_mps2: float = 1.5
     decel_max_mps2: float = 0.4
     rollout_decel_mps2: float = 0.6
-    pitch_filter_omega_radps: float = 2.5
+    pitch_filter_omega_radps: float = 4.0
     pitch_filter_zeta: float = 1.0
     rotation_pitch_rad: float = 0.16
     pitch_min_rad: float = -0.15
@@ -210,6 +210,11 @@ class Reference:
     sink_rate_max_mps: float = 1.5
     alt_gain_per_s: float = 0.6
     climb_rate_gain_radpmps: float = 0.08
+    #: How much of the measured updraft (climb rate over the ground minus through the air)
+    #: the pitch command flies against (0: none, 1: all).
+    updraft_gain: float = 0.5
+    #: In the flare the nose stays at least this high: the mains touch first.
+    flare_pitch_min_rad: float = 0.02
     #: Integral of the climb-rate error into pitch (the trim the model gets wrong), and its
     #: limit (anti-windup).
     climb_rate_integral_gain_radpm: float = 0.15
@@ -262,6 +267,10 @@ class Phases:
     min_airspeed_frac: float = 1.1
     sink_excess_mps: float = 0.5
     max_go_arounds: int = 2
+    #: In the flare (above a third of its height): sinking faster than this, or no
+    #: touchdown after ``flare_max_s``, is a go-around too.
+    flare_max_sink_mps: float = 0.8
+    flare_max_s: float = 15.0
     min_headway_mps: float = 1.0
     no_headway_s: float = 15.0
 

@@ -123,6 +123,8 @@ class UnifiedController:
         )
         self.phase = start_phase(sc.name)
         self._last_climb_mps = initial.climb_rate_mps
+        self._last_airspeed_mps = initial.airspeed_mps
+        self._last_ground_speed_mps = initial.ground_speed_mps
         self.phase_time_s = 0.0
         self.time_s = 0.0
         self.speed_ref = SpeedReference(initial.u_mps, ref.speed_tau_s)
@@ -139,6 +141,8 @@ class UnifiedController:
             path_tolerance_m=ph.path_tolerance_m,
             min_airspeed_mps=ph.min_airspeed_frac * self.v_stall_mps,
             max_sink_mps=ref.sink_rate_max_mps + ph.sink_excess_mps,
+            flare_max_sink_mps=ph.flare_max_sink_mps,
+            flare_max_s=ph.flare_max_s,
         )
         #: Why the flight was deliberately ended early (rejected take-off, approach
         #: abandoned): the runner ends the run "aborted: <reason>" once :attr:`done`.
@@ -203,8 +207,9 @@ class UnifiedController:
             extra = ref.flare_energy_gain_s * excess
             if self.phase == P.FLARE:
                 target = min(target + extra, s.vref_mps)
-            else:
-                target = target + min(extra, 0.1 * self.v_stall_mps)
+            else:  # and half the headwind on the approach, so it still gets somewhere
+                head = max(0.0, self._last_airspeed_mps - self._last_ground_speed_mps)
+                target = target + min(extra, 0.1 * self.v_stall_mps) + min(0.5 * head, 2.5)
         ground = self.phase in (P.TOUCHDOWN, P.GROUND_ROLL, P.STOPPED, P.REJECTED_TAKEOFF)
         decel = ref.rollout_decel_mps2 if ground else ref.decel_max_mps2
         return target, ref.accel_max_mps2, decel
@@ -225,7 +230,10 @@ class UnifiedController:
         steady = self.phase in (P.APPROACH, P.FLARE) or (
             self.phase == P.ALTITUDE_HOLD and self.phase_time_s >= TRIM_SETTLE_S
         )
-        return self.path_loop.command(st, rate, self.airframe, self.env, dt_s, learn=steady)
+        theta = self.path_loop.command(st, rate, self.airframe, self.env, dt_s, learn=steady)
+        if self.phase == P.FLARE:
+            theta = max(theta, ref.flare_pitch_min_rad)
+        return theta
 
     def _enter(self, phase: Phase, st: VehicleState) -> None:
         self.phase, self.phase_time_s = phase, 0.0
@@ -277,7 +285,8 @@ class UnifiedController:
                 self._abandoned = True
             else:
                 path_alt = self.path.altitude_m(seen.x_m)[0]
-                why = unstable_approach(seen, path_alt, self.check, self.phase == P.FLARE)
+                flare = self.phase == P.FLARE
+                why = unstable_approach(seen, path_alt, self.check, flare, self.phase_time_s)
             if why:
                 self.go_arounds.append(why)
                 if len(self.go_arounds) > ph.max_go_arounds:
@@ -308,6 +317,8 @@ class UnifiedController:
                 self._rotation_s += dt_s
         seen = self.decision_filter.step(st, dt_s)
         self._last_climb_mps = seen.climb_rate_mps
+        self._last_airspeed_mps = seen.airspeed_mps
+        self._last_ground_speed_mps = seen.ground_speed_mps
         new = self._decide(st, seen, dt_s)
         changed = new != self.phase
         if changed:

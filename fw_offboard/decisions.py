@@ -89,10 +89,12 @@ class ApproachCheck:
     path_tolerance_m: float
     min_airspeed_mps: float
     max_sink_mps: float
+    flare_max_sink_mps: float
+    flare_max_s: float
 
 
 def unstable_approach(
-    st: VehicleState, path_alt_m: float, chk: ApproachCheck, in_flare: bool
+    st: VehicleState, path_alt_m: float, chk: ApproachCheck, in_flare: bool, flare_s: float = 0.0
 ) -> str | None:
     """Why the approach is unstable now (None when it is fine or above the gate).
 
@@ -104,11 +106,13 @@ def unstable_approach(
         return None
     sink = -st.climb_rate_mps
     if in_flare:
+        if flare_s > chk.flare_max_s:  # floating: the air will not let it down
+            return f"no touchdown after {flare_s:.0f} s of flare"
         if st.alt_m < chk.flare_height_m / 3.0:
             return None
         if st.airspeed_mps < chk.min_airspeed_mps * 0.95:
             return f"airspeed {st.airspeed_mps:.2f} m/s in the flare"
-        if sink > chk.max_sink_mps * 0.8:
+        if sink > chk.flare_max_sink_mps:
             return f"sink {sink:.2f} m/s in the flare"
         return None
     if abs(st.alt_m - path_alt_m) > chk.path_tolerance_m:

@@ -97,7 +97,10 @@ def pitch_command(
     the stall in wind and gusts too.
     """
     v = max(st.airspeed_mps, 1.0)
-    gamma_c = math.asin(min(max(climb_rate_cmd_mps / v, -0.5), 0.5))
+    # the climb rate over the ground is the air's plus the air mass's own (an updraft): fly
+    # the path relative to the air that gives the commanded one over the ground
+    updraft = ref.updraft_gain * (st.climb_rate_mps - v * math.sin(st.pitch_rad - st.alpha_rad))
+    gamma_c = math.asin(min(max((climb_rate_cmd_mps - updraft) / v, -0.5), 0.5))
     alpha = trim_alpha_rad(v, af.mass_kg * env.g_mps2 * math.cos(gamma_c), af, env)
     theta = gamma_c + alpha + trim_rad
     theta += ref.climb_rate_gain_radpmps * (climb_rate_cmd_mps - st.climb_rate_mps)

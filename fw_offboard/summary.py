@@ -25,6 +25,8 @@ from fw_offboard.verdict import Criterion, VerdictName, judged
 #: scenario's start is far above (the take-off climbs to ``scenario.target_alt_m``, 20 m).
 LANDING_ARM_HEIGHT_M = 3.0
 
+#: The altitude counts as reached (the hold error is measured from then on) within this, m.
+HOLD_REACHED_M = 0.05
 #: The law phases in which a touchdown is the landing.
 LANDING_PHASES = (Phase.APPROACH, Phase.FLARE)
 
@@ -130,7 +132,7 @@ class RunSummary:
     tail_strike, stall : bool
         The tail touched the runway; alpha passed the stall angle in the air.
     alt_hold_error_max_m : float or None
-        Worst altitude error in the hold, once it has first been reached.
+        Worst altitude error in the hold, once it has first come within 5 cm (HOLD_REACHED_M).
     touchdown_time_s, touchdown_sink_mps, touchdown_pitch_rad : float or None
         The landing touchdown: its time, sink rate and pitch.
     touchdown_airspeed_mps, touchdown_x_m : float or None
@@ -296,7 +298,7 @@ class SummaryBuilder:
                 self.saturated_s += dt
             if law.phase == Phase.ALTITUDE_HOLD:
                 err = st.alt_m - self.cfg.scenario.target_alt_m
-                self._hold_armed = self._hold_armed or err >= 0.0
+                self._hold_armed = self._hold_armed or err >= -HOLD_REACHED_M
                 if self._hold_armed:
                     self.hold_err_max = max(self.hold_err_max or 0.0, abs(err))
 
