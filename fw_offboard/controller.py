@@ -202,9 +202,11 @@ class UnifiedController:
             top = ph.rotation_speed_max_frac * self.v_stall_mps
             ramped = s.vlof_mps + ph.rotation_speed_ramp_mps2 * self._rotation_s
             target = max(target, min(ramped, top))
+        excess = max(0.0, self._climb_cmd_mps - self._last_climb_mps)
+        extra = ref.flare_energy_gain_s * excess
+        if self.phase in (P.CLIMB, P.ALTITUDE_HOLD, P.GO_AROUND):  # short of lift: more speed
+            target += min(extra, 0.25 * self.v_stall_mps)
         if self.phase in (P.APPROACH, P.FLARE):  # energy short: thrust for the flight path
-            excess = max(0.0, self._climb_cmd_mps - self._last_climb_mps)
-            extra = ref.flare_energy_gain_s * excess
             if self.phase == P.FLARE:
                 target = min(target + extra, s.vref_mps)
             else:  # and half the headwind on the approach, so it still gets somewhere
@@ -294,7 +296,6 @@ class UnifiedController:
                 if self._abandoned:
                     self.abort_reason = f"approach abandoned ({why}), holding"
                 self.limits = replace(self.limits, mission=not self._abandoned)
-                self.path_loop.reset()
                 return P.GO_AROUND
         return new
 
