@@ -163,11 +163,21 @@ def test_offboard_loss_real_process(tmp_path) -> None:
             latency_s = (switch_ms - t_last_ms) * 1e-3
             print(f"real-process failsafe latency {latency_s:.3f} s (sim time)")
             assert latency_s <= 1.0 + 0.2 + 0.05, latency_s  # + one telemetry period
-            # The failsafe flies: 10 s of sim time later the altitude is held.
-            alt_fs = alt
-            time.sleep(1.0)
-            msgs = c.recv_all(0.2)
-            alts = [-m["z"] for m in msgs if m.name == "LOCAL_POSITION_NED"]
+            # The failsafe flies: over the next 10 s of sim time the altitude is held (on sim
+            # time, with a generous wall limit: a busy machine only slows the sim down).
+            alt_fs = next(  # where the failsafe took over: it holds that altitude
+                -m["z"]
+                for m in msgs
+                if m.name == "LOCAL_POSITION_NED" and m["time_boot_ms"] == switch_ms
+            )
+            alts, t_ms = [], switch_ms
+            deadline = time.monotonic() + 60.0
+            while t_ms < switch_ms + 10_000 and time.monotonic() < deadline:
+                for m in c.recv_all(0.05):
+                    if m.name == "LOCAL_POSITION_NED":
+                        t_ms = max(t_ms, m["time_boot_ms"])
+                        alts.append(-m["z"])
+            assert t_ms >= switch_ms + 10_000, "the sim did not run 10 s after the failsafe"
             assert alts and all(abs(a - alt_fs) < 2.0 and a > 1.0 for a in alts)
         finally:
             c.close()
