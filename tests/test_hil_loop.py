@@ -104,7 +104,9 @@ def test_speed_factor_paces_sim_time():
         wall = time.perf_counter() - t0
     _assert_clean(rep)
     sim_s = run.bridge.stats.lockstep_steps * run.bridge.dt_us * 1e-6
-    assert 2.5 < sim_s / wall <= 4.4
+    # Pacing holds sim time back to 4x the wall clock; a busy machine can only slow it
+    # further, so only the upper bound is a property of the code.
+    assert sim_s / wall <= 4.4
 
 
 def test_px4_disconnects_and_reconnects_mid_climb():
