@@ -6,7 +6,7 @@ interval, and touchdown sink and miss at p50/p95/p99.
     python benchmarks/bench_robustness.py turbulence2 --n 2000
     python benchmarks/bench_robustness.py all --n 200
 
-Each run is the single-flight path (``run(cfg, EmbeddedLink(cfg))``) in a pool of
+Each run is the single-flight path (``run(cfg, with_faults(EmbeddedLink(cfg), cfg))``) in a pool of
 processes; run k of a case draws from ``SeedSequence(seed, spawn_key=(k,))``, so a run's
 draws do not depend on N or the pool.
 """
@@ -25,6 +25,7 @@ import numpy as np
 
 from fw_offboard.config import load_config
 from fw_offboard.links.embedded import EmbeddedLink
+from fw_offboard.links.faults import with_faults
 from fw_offboard.runner import run
 
 Draw = Callable[[np.random.Generator, int], list[str]]
@@ -131,7 +132,7 @@ FIXED: dict[str, Callable[[], list[list[str]]]] = {
 def fly_one(sets: list[str]) -> dict[str, object]:
     """One run: its verdict and figures."""
     cfg = load_config(sets=sets)
-    s = run(cfg, EmbeddedLink(cfg)).summary
+    s = run(cfg, with_faults(EmbeddedLink(cfg), cfg)).summary
     d = s.as_dict()
     d["sets"] = " ".join(sets)
     return d

@@ -1,8 +1,9 @@
 """A batch of runs, flown one after the other through the single-flight path.
 
-One run is ``runner.run(cfg, EmbeddedLink(cfg))``, the same call ``fw-offboard sim`` makes,
-so a campaign row and its ``replay`` are the same flight by construction. A batch (never
-one run per task) is what the executors hand to a worker process or a Dask worker.
+One run is ``runner.run(cfg, with_faults(EmbeddedLink(cfg), cfg))``, the same call
+``fw-offboard sim`` makes (link faults included), so a campaign row and its ``replay`` are
+the same flight by construction. A batch (never one run per task) is what the executors
+hand to a worker process or a Dask worker.
 """
 
 from __future__ import annotations
@@ -87,10 +88,11 @@ def fly_run(spec: CampaignSpec, k: int, base: Any = None) -> tuple[dict[str, Any
         The campaign's base config, when already built.
     """
     from fw_offboard.links.embedded import EmbeddedLink
+    from fw_offboard.links.faults import with_faults
     from fw_offboard.runner import run
 
     cfg, values = run_config(spec, k, base)
-    result = run(cfg, EmbeddedLink(cfg))
+    result = run(cfg, with_faults(EmbeddedLink(cfg), cfg))
     fig = figures(result.summary)
     if fig.get("end_reason") == "interrupted":
         raise InterruptedRun(f"run {k} interrupted")
