@@ -122,9 +122,7 @@ class UnifiedController:
             mission=sc.name == "mission",
         )
         self.phase = start_phase(sc.name)
-        self._last_climb_mps = initial.climb_rate_mps
-        self._last_airspeed_mps = initial.airspeed_mps
-        self._last_ground_speed_mps = initial.ground_speed_mps
+        self._seen = initial  # the filtered state the last decisions were taken on
         self.phase_time_s = 0.0
         self.time_s = 0.0
         self.speed_ref = SpeedReference(initial.u_mps, ref.speed_tau_s)
@@ -202,7 +200,7 @@ class UnifiedController:
             top = ph.rotation_speed_max_frac * self.v_stall_mps
             ramped = s.vlof_mps + ph.rotation_speed_ramp_mps2 * self._rotation_s
             target = max(target, min(ramped, top))
-        excess = max(0.0, self._climb_cmd_mps - self._last_climb_mps)
+        excess = max(0.0, self._climb_cmd_mps - self._seen.climb_rate_mps)
         extra = ref.flare_energy_gain_s * excess
         if self.phase in (P.CLIMB, P.ALTITUDE_HOLD, P.GO_AROUND):  # short of lift: more speed
             target += min(extra, 0.25 * self.v_stall_mps)
@@ -210,7 +208,7 @@ class UnifiedController:
             if self.phase == P.FLARE:
                 target = min(target + extra, s.vref_mps)
             else:  # and half the headwind on the approach, so it still gets somewhere
-                head = max(0.0, self._last_airspeed_mps - self._last_ground_speed_mps)
+                head = max(0.0, self._seen.airspeed_mps - self._seen.ground_speed_mps)
                 target = target + min(extra, 0.1 * self.v_stall_mps) + min(0.5 * head, 2.5)
         ground = self.phase in (P.TOUCHDOWN, P.GROUND_ROLL, P.STOPPED, P.REJECTED_TAKEOFF)
         decel = ref.rollout_decel_mps2 if ground else ref.decel_max_mps2
@@ -317,9 +315,7 @@ class UnifiedController:
             if self.phase == Phase.ROTATION:
                 self._rotation_s += dt_s
         seen = self.decision_filter.step(st, dt_s)
-        self._last_climb_mps = seen.climb_rate_mps
-        self._last_airspeed_mps = seen.airspeed_mps
-        self._last_ground_speed_mps = seen.ground_speed_mps
+        self._seen = seen
         new = self._decide(st, seen, dt_s)
         changed = new != self.phase
         if changed:

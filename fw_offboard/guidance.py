@@ -96,14 +96,23 @@ def pitch_command(
     the air-relative flight path (pitch minus the measured alpha), which keeps the wing off
     the stall in wind and gusts too.
     """
+    raw = _unlimited_pitch(st, climb_rate_cmd_mps, af, env, ref) + trim_rad
+    return _limited_pitch(raw, st, af, ref)
+
+
+def _unlimited_pitch(
+    st: VehicleState, climb_rate_cmd_mps: float, af: Airframe, env: Environment, ref: Reference
+) -> float:
     v = max(st.airspeed_mps, 1.0)
     # the climb rate over the ground is the air's plus the air mass's own (an updraft): fly
     # the path relative to the air that gives the commanded one over the ground
     updraft = ref.updraft_gain * (st.climb_rate_mps - v * math.sin(st.pitch_rad - st.alpha_rad))
     gamma_c = math.asin(min(max((climb_rate_cmd_mps - updraft) / v, -0.5), 0.5))
     alpha = trim_alpha_rad(v, af.mass_kg * env.g_mps2 * math.cos(gamma_c), af, env)
-    theta = gamma_c + alpha + trim_rad
-    theta += ref.climb_rate_gain_radpmps * (climb_rate_cmd_mps - st.climb_rate_mps)
+    return gamma_c + alpha + ref.climb_rate_gain_radpmps * (climb_rate_cmd_mps - st.climb_rate_mps)
+
+
+def _limited_pitch(theta: float, st: VehicleState, af: Airframe, ref: Reference) -> float:
     theta = min(theta, st.pitch_rad - st.alpha_rad + alpha_limit_rad(af, ref))
     return min(max(theta, ref.pitch_min_rad), ref.pitch_max_rad)
 
@@ -144,8 +153,9 @@ class FlightPathLoop:
         """The pitch command now, after integrating the climb-rate error over ``dt_s``
         (when ``learn``)."""
         ref = self.ref
-        theta = pitch_command(st, climb_rate_cmd_mps, af, env, ref, self.trim_rad)
-        free = pitch_command(st, climb_rate_cmd_mps, af, env, ref, self.trim_rad + 1e-6)
+        raw = _unlimited_pitch(st, climb_rate_cmd_mps, af, env, ref) + self.trim_rad
+        theta = _limited_pitch(raw, st, af, ref)
+        free = _limited_pitch(raw + 1e-6, st, af, ref)  # would more trim move the command?
         err = climb_rate_cmd_mps - st.climb_rate_mps
         learn = learn and abs(err) < TRIM_LEARN_BAND_MPS
         if learn and (free > theta or err * self.trim_rad < 0.0):  # not limited, or unwinding

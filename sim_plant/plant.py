@@ -149,10 +149,6 @@ class Plant:
         for i in range(substeps):
             self.step(inputs, with_forces=i == substeps - 1)
 
-    def hold(self) -> None:
-        """Freeze the state where it is (time still runs)."""
-        self.held = True
-
     def release(self) -> None:
         """Integrate the state again from where it was held."""
         self.held = False
