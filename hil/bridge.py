@@ -133,6 +133,8 @@ class BridgeStats:
     gps_sent: int = 0
     state_quaternion_sent: int = 0
     rejected_actuators: int = 0
+    #: Lockstep answers to a sensor older than the last one sent (inputs taken, no step).
+    stale_actuators: int = 0
     disarmed_messages: int = 0
     last_reject_reason: str = ""
     connections: int = 0
@@ -228,10 +230,17 @@ class LockstepBridge:
             self.state_quaternion_interval_us = round(interval_us)
         self._next_sq_us = self.time_us
 
-    def on_actuator_controls(self, controls: Sequence[float], mode: int) -> StepOutput | None:
+    def on_actuator_controls(
+        self, controls: Sequence[float], mode: int, time_usec: int = 0
+    ) -> StepOutput | None:
         """Take one HIL_ACTUATOR_CONTROLS; in lockstep, advance one step and return it.
 
-        In real-time mode only the inputs change and None is returned.
+        In real-time mode only the inputs change and None is returned. ``time_usec`` is the
+        message's stamp: PX4 in lockstep stamps its controls with the time of the sensor it
+        ran on, so an answer to a sensor older than the last one sent (free-run sensors that
+        crossed the first answers) updates the inputs but steps nothing; PX4 answers the
+        newest sensor too, and exactly one answer per sensor steps the plant. 0: unstamped,
+        always a step.
         """
         st = self.stats
         st.actuator_messages += 1
@@ -263,6 +272,9 @@ class LockstepBridge:
         if not self.in_lockstep:
             self.in_lockstep = True
             self._event("INFO", f"lockstep started at t={self.time_us} us")
+        elif 0 < time_usec < self.time_us:
+            st.stale_actuators += 1
+            return None
         st.lockstep_steps += 1
         return self._step()
 

@@ -222,7 +222,9 @@ class SimulatorSession:
             self._last_actuator_wall = time.monotonic()
             if self.bridge.lockstep:
                 self._pace()
-            out = self.bridge.on_actuator_controls(msg["controls"], int(msg["mode"]))
+            out = self.bridge.on_actuator_controls(
+                msg["controls"], int(msg["mode"]), int(msg["time_usec"])
+            )
             if out is not None:
                 return self._emit(out, link)
             self._flush_events()

@@ -34,6 +34,24 @@ def test_free_run_then_exactly_one_sensor_per_actuator_message():
     assert b.dt_us == 4000 and times[0] == 4000
 
 
+def test_answers_to_sensors_older_than_the_last_one_step_nothing():
+    """Free-run sensors that crossed PX4's first answers: PX4 answers each one, stamped with
+    the time of the sensor it ran on; only the answer to the newest sensor steps."""
+    b = LockstepBridge(CFG)
+    sent = [b.free_run_tick().sensor.time_usec for _ in range(4)]  # PX4 not answering yet
+    first = b.on_actuator_controls(_controls(0.3), ARMED, time_usec=sent[0])
+    assert first is not None and b.in_lockstep  # lockstep starts on the first answer
+    newest = first.sensor.time_usec
+    for t in sent[1:]:  # PX4's answers to the older free-run sensors
+        assert b.on_actuator_controls(_controls(0.4), ARMED, time_usec=t) is None
+    assert b.stats.stale_actuators == 3 and b.throttle == pytest.approx(0.4)  # inputs taken
+    out = b.on_actuator_controls(_controls(0.5), ARMED, time_usec=newest)
+    assert out is not None and out.sensor.time_usec == newest + b.dt_us
+    assert b.stats.lockstep_steps == 2 and b.stats.sensors_sent == 6
+    # unstamped answers (time_usec 0) always step
+    assert b.on_actuator_controls(_controls(0.5), ARMED) is not None
+
+
 def test_gps_at_10hz_and_state_quaternion_at_the_requested_interval():
     b = LockstepBridge(CFG)
     b.set_state_quaternion_interval(20_000)

@@ -88,8 +88,9 @@ def test_takeoff_and_climb_in_lockstep_faster_than_real_time():
     assert rep.liftoff_time_s is not None and rep.max_alt_m >= 8.0
     assert any(t.startswith("lift-off") for t in run.texts())
     assert _max_ground_pitch(run.steps) < TAIL_STRIKE_RAD
-    # one physics step and one HIL_SENSOR per actuator message
-    assert st.lockstep_steps == rep.actuators_sent == st.actuator_messages
+    # one physics step and one HIL_SENSOR per actuator message; answers to free-run sensors
+    # that crossed the first answers (a busy machine) update the inputs and step nothing
+    assert st.lockstep_steps + st.stale_actuators == rep.actuators_sent == st.actuator_messages
     assert rep.quiet_checks == 2 and rep.startup_extras <= 2
     assert st.stall_steps == 0 and st.rejected_actuators == 0
     sim_s = st.lockstep_steps * run.bridge.dt_us * 1e-6
