@@ -16,6 +16,9 @@ from dataclasses import dataclass
 #: Standard gravity g0 (m/s^2): the ISA's and MAVLink's milli-g unit, not the plant's g.
 STANDARD_GRAVITY_MPS2 = 9.80665
 
+#: One foot (m): MIL-F-8785C gives its wind and turbulence scales in feet.
+FT_M = 0.3048
+
 #: ISA sea-level static pressure (hPa).
 ISA_P0_HPA = 1013.25
 #: ISA sea-level temperature (K).

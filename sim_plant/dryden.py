@@ -21,8 +21,8 @@ import math
 import numpy as np
 
 from fw_offboard.jit import kernel
+from sim_plant.constants import FT_M
 
-FT_M = 0.3048
 #: Turbulence below 10 ft uses the 10 ft scales; above 1000 ft is not low altitude.
 H_TURB_MIN_FT = 10.0
 H_TURB_MAX_FT = 1000.0

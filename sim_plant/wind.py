@@ -18,13 +18,17 @@ gust q_g, held constant over one physics step.
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from fw_offboard.airframe import stall_speed_mps
 from fw_offboard.config import Airframe, Config, Environment, trigger_time_s
-from sim_plant.dryden import FT_M, Dryden
+from sim_plant.constants import FT_M
 from sim_plant.dynamics import WindSample
+
+if TYPE_CHECKING:
+    from sim_plant.dryden import Dryden
 
 #: Roughness length of the log profile (MIL-F-8785C terminal phase), m.
 Z0_M = 0.15 * FT_M
@@ -71,6 +75,8 @@ class WindField:
         self.env = env
         self.turbulence: Dryden | None = None
         if env.turbulence == "dryden" and env.w20_mps > 0.0:
+            from sim_plant.dryden import Dryden  # compiled: loaded only for turbulence
+
             alt0 = cfg.scenario.landing_alt_m if cfg.scenario.name == "landing" else 0.0
             v0 = cfg.scenario.landing_u_mps if cfg.scenario.name == "landing" else 0.0
             self.rng = np.random.default_rng(env.seed)

@@ -9,9 +9,10 @@ import pytest
 from fw_offboard.config import Environment, load_config
 from fw_offboard.links.embedded import EmbeddedLink
 from fw_offboard.runner import run
+from sim_plant.dryden import Dryden
 from sim_plant.dynamics import PlantInputs, PlantState, WindSample, forces
 from sim_plant.plant import Plant
-from sim_plant.wind import Dryden, gust_value, mean_headwind_mps
+from sim_plant.wind import gust_value, mean_headwind_mps
 
 FT = 0.3048
 
