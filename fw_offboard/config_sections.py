@@ -215,6 +215,12 @@ class Reference:
     updraft_gain: float = 0.5
     #: In the flare the nose stays at least this high: the mains touch first.
     flare_pitch_min_rad: float = 0.02
+    #: ... and at most this high: under the touchdown pitch limit (verdict 0.2 rad) with a
+    #: margin, so a persistent downdraft cannot pitch it onto the tail.
+    flare_pitch_max_rad: float = 0.18
+    #: The pitch reference is this much faster in the flare (natural frequency, rad/s): a
+    #: downdraft near the ground must be met within a fraction of a second.
+    flare_pitch_omega_radps: float = 8.0
     #: Integral of the climb-rate error into pitch (the trim the model gets wrong), and its
     #: limit (anti-windup).
     climb_rate_integral_gain_radpm: float = 0.15
@@ -271,8 +277,25 @@ class Phases:
     #: touchdown after ``flare_max_s``, is a go-around too.
     flare_max_sink_mps: float = 0.8
     flare_max_s: float = 15.0
+    #: A balked landing: in the flare (above a third of its height) back above the flare
+    #: height by ``balloon_m``, or still airborne ``touchdown_zone_m`` past the planned
+    #: touchdown point (under the verdict's 15 m miss): go around rather than land long.
+    balloon_m: float = 0.3
+    touchdown_zone_m: float = 8.0
     min_headway_mps: float = 1.0
     no_headway_s: float = 15.0
+    #: Judging the air: the vertical air velocity (climb rate minus the one through the
+    #: air) about a ``gust_mean_tau_s`` mean, its mean square over ``gust_var_tau_s``, read
+    #: after ``gust_settle_s`` of flight. On the approach, a ``gust_sigma_factor``-sigma gust
+    #: that would take the touchdown alpha past the stall abandons the approach (aborted).
+    gust_mean_tau_s: float = 4.0
+    gust_var_tau_s: float = 30.0
+    gust_settle_s: float = 20.0
+    gust_sigma_factor: float = 1.6
+    #: Climb-out and hold after a go-around fly fast enough that a ``hold_gust_sigma_factor``
+    #: -sigma gust keeps alpha under the stall, up to ``hold_speed_max_frac`` x V_stall.
+    hold_gust_sigma_factor: float = 3.0
+    hold_speed_max_frac: float = 2.0
 
 
 @dataclass(frozen=True, slots=True)

@@ -16,7 +16,10 @@ from fw_offboard.config import Reference as ReferenceConfig
 from fw_offboard.decisions import (
     ApproachCheck,
     DecisionFilter,
+    GustMeter,
+    gust_speed_mps,
     reject_takeoff,
+    rough_air,
     unstable_approach,
 )
 from fw_offboard.guidance import FlightPathLoop, GlidePath, climb_rate_command, plan_glide_path
@@ -141,6 +144,8 @@ class UnifiedController:
             max_sink_mps=ref.sink_rate_max_mps + ph.sink_excess_mps,
             flare_max_sink_mps=ph.flare_max_sink_mps,
             flare_max_s=ph.flare_max_s,
+            balloon_m=ph.balloon_m,
+            touchdown_zone_m=ph.touchdown_zone_m,
         )
         #: Why the flight was deliberately ended early (rejected take-off, approach
         #: abandoned): the runner ends the run "aborted: <reason>" once :attr:`done`.
@@ -148,6 +153,7 @@ class UnifiedController:
         #: Go-arounds flown, and the reasons.
         self.go_arounds: list[str] = []
         self._abandoned = False
+        self.gust_meter = GustMeter(ph.gust_mean_tau_s, ph.gust_var_tau_s)
         self._climb_cmd_mps = 0.0
         self._no_headway_s = 0.0
         self._rotation_s = 0.0  # time rolling at rotation without flying away
@@ -204,6 +210,8 @@ class UnifiedController:
         extra = ref.flare_energy_gain_s * excess
         if self.phase in (P.CLIMB, P.ALTITUDE_HOLD, P.GO_AROUND):  # short of lift: more speed
             target += min(extra, 0.25 * self.v_stall_mps)
+        if self.phase in (P.ALTITUDE_HOLD, P.GO_AROUND) and self.go_arounds:
+            target = max(target, self._gust_speed_mps())
         if self.phase in (P.APPROACH, P.FLARE):  # energy short: thrust for the flight path
             if self.phase == P.FLARE:
                 target = min(target + extra, s.vref_mps)
@@ -213,6 +221,26 @@ class UnifiedController:
         ground = self.phase in (P.TOUCHDOWN, P.GROUND_ROLL, P.STOPPED, P.REJECTED_TAKEOFF)
         decel = ref.rollout_decel_mps2 if ground else ref.decel_max_mps2
         return target, ref.accel_max_mps2, decel
+
+    def _gust_speed_mps(self) -> float:
+        """Climb-out and hold speed after a go-around: with a gust increment."""
+        ph = self.cfg.phases
+        return gust_speed_mps(
+            self.speeds.v2_mps,
+            ph.hold_speed_max_frac * self.v_stall_mps,
+            self.gust_meter.sigma_vertical_mps,
+            ph.hold_gust_sigma_factor,
+            self.airframe,
+            self.env,
+        )
+
+    def _rough_air(self) -> str | None:
+        """Why the air is too rough to land in, once the gust meter has settled."""
+        ph = self.cfg.phases
+        if self.gust_meter.time_s < ph.gust_settle_s:
+            return None
+        sigma = self.gust_meter.sigma_vertical_mps
+        return rough_air(sigma, self.speeds.vtd_mps, ph.gust_sigma_factor, self.airframe, self.env)
 
     def _pitch_command(self, st: VehicleState, dt_s: float) -> float:
         ref, P = self.cfg.reference, Phase
@@ -232,7 +260,7 @@ class UnifiedController:
         )
         theta = self.path_loop.command(st, rate, self.airframe, self.env, dt_s, learn=steady)
         if self.phase == P.FLARE:
-            theta = max(theta, ref.flare_pitch_min_rad)
+            theta = min(max(theta, ref.flare_pitch_min_rad), ref.flare_pitch_max_rad)
         return theta
 
     def _enter(self, phase: Phase, st: VehicleState) -> None:
@@ -240,6 +268,10 @@ class UnifiedController:
         if phase == Phase.APPROACH and (self.path is None or self.go_arounds):
             self.path = self._plan(st, self.cfg.scenario.glide_intercept_m)
             self._no_headway_s = 0.0
+        if phase == Phase.FLARE:
+            self.pitch_ref.omega = self.cfg.reference.flare_pitch_omega_radps
+        elif phase == Phase.GO_AROUND:
+            self.pitch_ref.omega = self.cfg.reference.pitch_filter_omega_radps
         if phase == Phase.ALTITUDE_HOLD:
             self.path_loop.reset()  # the climb ran on the pitch limit: nothing to keep
         if phase in (Phase.TOUCHDOWN, Phase.GROUND_ROLL):
@@ -257,6 +289,8 @@ class UnifiedController:
         P, ph, sc = Phase, self.cfg.phases, self.cfg.scenario
         new = next_phase(self.phase, seen, self.phase_time_s, self.limits)
         if self.phase == P.GO_AROUND:
+            if st.on_ground:  # the wheels are on before the climb-out: it has landed
+                return P.TOUCHDOWN
             if seen.alt_m >= sc.target_alt_m - ph.climb_capture_m:
                 return P.ALTITUDE_HOLD
             return P.GO_AROUND
@@ -280,13 +314,20 @@ class UnifiedController:
             else:
                 self._no_headway_s = 0.0
             why = None
-            if self._no_headway_s >= ph.no_headway_s:
+            rough = self._rough_air() if self.phase == P.APPROACH else None
+            if rough:  # judged before the flare: a go-around is still easily flown
+                why = rough
+                self._abandoned = True
+            elif self._no_headway_s >= ph.no_headway_s:
                 why = f"no headway ({seen.ground_speed_mps:.2f} m/s over the ground)"
                 self._abandoned = True
             else:
                 path_alt = self.path.altitude_m(seen.x_m)[0]
                 flare = self.phase == P.FLARE
-                why = unstable_approach(seen, path_alt, self.check, flare, self.phase_time_s)
+                past = seen.x_m - self.path.touchdown_x_m
+                why = unstable_approach(
+                    seen, path_alt, self.check, flare, self.phase_time_s, past_touchdown_m=past
+                )
             if why:
                 self.go_arounds.append(why)
                 if len(self.go_arounds) > ph.max_go_arounds:
@@ -316,6 +357,8 @@ class UnifiedController:
                 self._rotation_s += dt_s
         seen = self.decision_filter.step(st, dt_s)
         self._seen = seen
+        if not st.on_ground:
+            self.gust_meter.step(seen, dt_s)
         new = self._decide(st, seen, dt_s)
         changed = new != self.phase
         if changed:
