@@ -252,6 +252,17 @@ class Phases:
     #: ``rotation_speed_max_frac`` x V_stall.
     rotation_speed_ramp_mps2: float = 0.3
     rotation_speed_max_frac: float = 1.45
+    #: Take-off power: near the lift-off the thrust is at least this fraction of the law's
+    #: T_max (0: the law's thrust alone), so the aircraft leaves the runway accelerating on
+    #: a thrust the speed noise cannot chatter; from the moment in rotation the model's lift
+    #: at the pitch and the filtered airspeed reaches ``takeoff_power_lift_frac`` x the
+    #: weight until the filtered altitude is above ``liftoff_confirm_height_m``.
+    takeoff_thrust_frac: float = 1.0
+    takeoff_power_lift_frac: float = 0.8
+    liftoff_confirm_height_m: float = 0.3
+    #: Rotation: the pitch reference's acceleration is limited to this (0: not limited),
+    #: so a setpoint a lossy link holds asks little of the plant.
+    rotation_pitch_accel_max_radps2: float = 0.6
     #: Rejected take-off: no lift-off while the runway left is less than the stop distance
     #: at friction-only deceleration plus this margin, or after this long rolling.
     abort_margin_m: float = 30.0

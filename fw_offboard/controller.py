@@ -8,10 +8,12 @@ turns them into (T, tau). The command carries every setpoint form a link may nee
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, replace
 
-from fw_offboard.airframe import estimate_of, stall_speed_mps
+from fw_offboard.airframe import estimate_of, lift_drag_n, stall_speed_mps
 from fw_offboard.config import Config
+from fw_offboard.config import Phases as PhasesConfig
 from fw_offboard.config import Reference as ReferenceConfig
 from fw_offboard.decisions import (
     ApproachCheck,
@@ -84,6 +86,20 @@ class Speeds:
         )
 
 
+def rotation_pitch_sample(pitch: PitchSample, ph: PhasesConfig) -> PitchSample:
+    """The rotation's pitch reference with its acceleration limited to
+    ``phases.rotation_pitch_accel_max_radps2`` (0: not limited).
+
+    A step of the rotation command asks omega^2 x the rotation pitch at once (2.6 rad/s^2
+    here), and the law passes it on as tau; a link that loses the setpoints after it keeps
+    that tau on the plant (0.4 s of it is 1 rad/s of pitch rate: a stall).
+    """
+    a = ph.rotation_pitch_accel_max_radps2
+    if a <= 0.0:
+        return pitch
+    return replace(pitch, q_d_dot_radps2=min(max(pitch.q_d_dot_radps2, -a), a))
+
+
 def start_phase(scenario: str) -> Phase:
     """The first phase of a scenario."""
     return Phase.APPROACH if scenario == "landing" else Phase.TAXI
@@ -151,6 +167,7 @@ class UnifiedController:
         self._climb_cmd_mps = 0.0
         self._no_headway_s = 0.0
         self._rotation_s = 0.0  # time rolling at rotation without flying away
+        self._takeoff_power = False  # from rotation until the lift-off is confirmed
         if self.phase == Phase.APPROACH:
             self.path = self._plan(initial, sc.glide_intercept_m)
 
@@ -234,6 +251,25 @@ class UnifiedController:
         if self.phase == P.FLARE:
             theta = max(theta, ref.flare_pitch_min_rad)
         return theta
+
+    def _update_takeoff_power(self, st: VehicleState, seen: VehicleState) -> None:
+        """Take-off power from near the lift-off until the filtered altitude confirms it
+        (``phases.takeoff_*``); then the speed reference restarts from the measured airspeed,
+        so the law takes over without a thrust step."""
+        ph = self.cfg.phases
+        if ph.takeoff_thrust_frac <= 0.0:
+            return
+        if self.phase == Phase.ROTATION:
+            if not self._takeoff_power:
+                # near the lift-off only (earlier would only add speed): the model's lift
+                # at the filtered airspeed and the pitch, against the weight
+                lift = lift_drag_n(seen.airspeed_mps, st.pitch_rad, self.airframe, self.env)[0]
+                weight = self.airframe.mass_kg * self.env.g_mps2
+                self._takeoff_power = lift >= ph.takeoff_power_lift_frac * weight
+        elif self.phase != Phase.CLIMB or seen.alt_m >= ph.liftoff_confirm_height_m:
+            if self._takeoff_power and self.phase == Phase.CLIMB:
+                self.speed_ref.u_d_mps = seen.airspeed_mps * math.cos(st.alpha_rad)
+            self._takeoff_power = False
 
     def _enter(self, phase: Phase, st: VehicleState) -> None:
         self.phase, self.phase_time_s = phase, 0.0
@@ -320,6 +356,7 @@ class UnifiedController:
         changed = new != self.phase
         if changed:
             self._enter(new, st)
+        self._update_takeoff_power(st, seen)
         target, acc, dec = self._speed_target()
         speed = self.speed_ref.sample(target, acc, dec)
         ref = self.cfg.reference
@@ -331,6 +368,8 @@ class UnifiedController:
             pitch = gaussian_pitch(speed, lim, c, d)
         else:
             pitch = self.pitch_ref.sample(self._pitch_command(st, dt_s))
+            if self.phase == Phase.ROTATION:
+                pitch = rotation_pitch_sample(pitch, self.cfg.phases)
         if self.phase == Phase.STOPPED:
             pitch = PitchSample(0.0, 0.0, 0.0)
         reference = Reference(
@@ -353,6 +392,8 @@ class UnifiedController:
             thrust, tau = 0.0, 0.0
         elif self.phase in (Phase.TOUCHDOWN, Phase.REJECTED_TAKEOFF):
             thrust = 0.0  # idle: lift dump at touchdown, or stopping on the runway
+        elif self._takeoff_power:
+            thrust = max(thrust, self.cfg.phases.takeoff_thrust_frac * self.airframe.thrust_max_n)
         self._held = (st.timestamp_us, speed, pitch)
         sp = self.cfg.setpoint
         q_sp = st.q_radps + sp.rate_time_constant_s * tau
