@@ -32,7 +32,9 @@ def test_the_papers_mission_stalls_and_is_unsafe(tmp_path, capsys):
     ("setting", "criterion"),
     [
         ("truth.tail_strike_pitch_rad=0.10", "tail_strike"),  # the tail touches at rotation
-        ("truth.cl_max=0.85", "stall"),  # the law believes 1.25: it climbs past the stall
+        # the law believes 1.25: it climbs past the stall (0.85 now takes off safely on the
+        # take-off power near the lift-off)
+        ("truth.cl_max=0.8", "stall"),
     ],
 )
 def test_a_crashed_takeoff_is_unsafe_not_complete(tmp_path, capsys, setting, criterion):
