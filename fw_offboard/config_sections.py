@@ -222,6 +222,11 @@ class Reference:
     #: In the approach and flare: airspeed added per m/s of sink beyond the command, up to
     #: the approach speed (thrust for the flight path when the energy runs short).
     flare_energy_gain_s: float = 2.0
+    #: On-line estimate of the lift the airframe needs over the law's model
+    #: (``guidance.LiftEstimate``): filter time constant (0: off) and upper bound; the
+    #: approach and touchdown speeds are scaled by its square root.
+    lift_estimate_tau_s: float = 3.0
+    lift_scale_max: float = 1.7
     #: Lift dump at touchdown: thrust idle and the nose brought down by a critically damped
     #: pitch reference of this natural frequency (faster than the flight one).
     derotate_omega_radps: float = 5.0

@@ -19,7 +19,13 @@ from fw_offboard.decisions import (
     reject_takeoff,
     unstable_approach,
 )
-from fw_offboard.guidance import FlightPathLoop, GlidePath, climb_rate_command, plan_glide_path
+from fw_offboard.guidance import (
+    FlightPathLoop,
+    GlidePath,
+    LiftEstimate,
+    climb_rate_command,
+    plan_glide_path,
+)
 from fw_offboard.law import Reference, unified_law
 from fw_offboard.phases import PhaseLimits, next_phase
 from fw_offboard.records import LawRecord, Phase
@@ -132,6 +138,7 @@ class UnifiedController:
         self.path: GlidePath | None = None
         self._held: tuple[int, SpeedSample, PitchSample] | None = None
         self.path_loop = FlightPathLoop(ref)
+        self.lift = LiftEstimate(ref.lift_estimate_tau_s, ref.lift_scale_max)
         self.decision_filter = DecisionFilter(ph.decision_filter_s)
         self.check = ApproachCheck(
             gate_m=ph.go_around_gate_m,
@@ -157,7 +164,8 @@ class UnifiedController:
     def _plan(self, st: VehicleState, intercept_m: float) -> GlidePath:
         sc = self.cfg.scenario
         alt0 = st.alt_m if sc.name == "landing" or self.go_arounds else sc.target_alt_m
-        return plan_glide_path(st.x_m, alt0, self.speeds.vtd_mps, self.cfg.reference, intercept_m)
+        vtd = self.speeds.vtd_mps * self.lift.speed_factor()
+        return plan_glide_path(st.x_m, alt0, vtd, self.cfg.reference, intercept_m)
 
     @property
     def done(self) -> bool:
@@ -195,6 +203,8 @@ class UnifiedController:
             P.REJECTED_TAKEOFF: 0.0,
         }
         target = targets[self.phase]
+        if self.phase in (P.APPROACH, P.FLARE):  # the airframe's lift, not the model's
+            target *= self.lift.speed_factor()
         ph = self.cfg.phases
         if self.phase in (P.ROTATION, P.CLIMB):  # no lift-off yet: more speed, up to a limit
             top = ph.rotation_speed_max_frac * self.v_stall_mps
@@ -206,7 +216,7 @@ class UnifiedController:
             target += min(extra, 0.25 * self.v_stall_mps)
         if self.phase in (P.APPROACH, P.FLARE):  # energy short: thrust for the flight path
             if self.phase == P.FLARE:
-                target = min(target + extra, s.vref_mps)
+                target = min(target + extra, s.vref_mps * self.lift.speed_factor())
             else:  # and half the headwind on the approach, so it still gets somewhere
                 head = max(0.0, self._seen.airspeed_mps - self._seen.ground_speed_mps)
                 target = target + min(extra, 0.1 * self.v_stall_mps) + min(0.5 * head, 2.5)
@@ -230,10 +240,12 @@ class UnifiedController:
         steady = self.phase in (P.APPROACH, P.FLARE) or (
             self.phase == P.ALTITUDE_HOLD and self.phase_time_s >= TRIM_SETTLE_S
         )
-        theta = self.path_loop.command(st, rate, self.airframe, self.env, dt_s, learn=steady)
-        if self.phase == P.FLARE:
-            theta = max(theta, ref.flare_pitch_min_rad)
-        return theta
+        if steady and self.phase != P.FLARE:  # the flare decelerates and rotates
+            self.lift.update(st, rate, self.airframe, self.env, dt_s)
+        floor = ref.flare_pitch_min_rad if self.phase == P.FLARE else None
+        return self.path_loop.command(
+            st, rate, self.airframe, self.env, dt_s, learn=steady, pitch_floor_rad=floor
+        )
 
     def _enter(self, phase: Phase, st: VehicleState) -> None:
         self.phase, self.phase_time_s = phase, 0.0

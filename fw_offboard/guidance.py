@@ -11,7 +11,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from fw_offboard.airframe import stall_alpha_rad, trim_alpha_rad
+from fw_offboard.airframe import lift_drag_n, stall_alpha_rad, trim_alpha_rad
 from fw_offboard.config import Airframe, Environment, Reference
 from fw_offboard.state import VehicleState
 
@@ -149,14 +149,22 @@ class FlightPathLoop:
         env: Environment,
         dt_s: float,
         learn: bool = True,
+        pitch_floor_rad: float | None = None,
     ) -> float:
         """The pitch command now, after integrating the climb-rate error over ``dt_s``
-        (when ``learn``)."""
+        (when ``learn``).
+
+        ``pitch_floor_rad`` (the flare's nose-up floor) bounds the command from below; the
+        integral does not wind down against it.
+        """
         ref = self.ref
         raw = _unlimited_pitch(st, climb_rate_cmd_mps, af, env, ref) + self.trim_rad
         theta = _limited_pitch(raw, st, af, ref)
         free = _limited_pitch(raw + 1e-6, st, af, ref)  # would more trim move the command?
         err = climb_rate_cmd_mps - st.climb_rate_mps
+        if pitch_floor_rad is not None and theta <= pitch_floor_rad:
+            theta = pitch_floor_rad
+            free = theta if err < 0.0 else theta + 1.0  # less trim would not move it
         learn = learn and abs(err) < TRIM_LEARN_BAND_MPS
         if learn and (free > theta or err * self.trim_rad < 0.0):  # not limited, or unwinding
             lim = ref.trim_integral_limit_rad
@@ -167,3 +175,59 @@ class FlightPathLoop:
     def reset(self) -> None:
         """Forget the integral (a new phase of flight)."""
         self.trim_rad = 0.0
+
+
+#: The lift estimate learns only while the climb rate is this close to its command, m/s.
+LIFT_LEARN_BAND_MPS = 0.15
+
+
+class LiftEstimate:
+    """How much more lift than the law's model the airframe needs: an on-line estimate.
+
+    In steady flight the lift equals the weight, so s = L_model(alpha, V) / (m g cos gamma),
+    with alpha and V measured and L_model, m the law's, is the factor by which the real
+    weight-to-lift ratio exceeds the model's (1 on a matched airframe; a heavier or
+    lower-lift airframe flies at a higher alpha and gives s > 1). It behaves as the model
+    with its stall speed times sqrt(s): :meth:`speed_factor` scales the approach and
+    touchdown speeds by it, so the flare keeps the model's alpha margin (the true stall
+    angle is not known, so the alpha cap stays where it is). A first-order filter of time
+    constant ``tau_s``; it learns only when told (steady flight) and near the commanded
+    climb rate.
+
+    Parameters
+    ----------
+    tau_s
+        Filter time constant (``reference.lift_estimate_tau_s``).
+    max_scale
+        Upper bound on s (``reference.lift_scale_max``).
+    """
+
+    def __init__(self, tau_s: float, max_scale: float) -> None:
+        self.tau_s = tau_s
+        self.max_scale = max_scale
+        self.scale = 1.0
+
+    def update(
+        self,
+        st: VehicleState,
+        climb_rate_cmd_mps: float,
+        af: Airframe,
+        env: Environment,
+        dt_s: float,
+    ) -> None:
+        """Filter one sample of s over ``dt_s`` (call only in steady flight)."""
+        if self.tau_s <= 0.0 or abs(climb_rate_cmd_mps - st.climb_rate_mps) >= LIFT_LEARN_BAND_MPS:
+            return
+        v = st.airspeed_mps
+        if v < 1.0:
+            return
+        cos_g = math.sqrt(max(1.0 - (st.climb_rate_mps / v) ** 2, 0.5))
+        lift_n = lift_drag_n(v, st.alpha_rad, af, env)[0]
+        raw = lift_n / (af.mass_kg * env.g_mps2 * cos_g)
+        raw = min(max(raw, 1.0 / self.max_scale), self.max_scale)
+        self.scale += min(dt_s / self.tau_s, 1.0) * (raw - self.scale)
+
+    def speed_factor(self) -> float:
+        """sqrt(s), never under 1: an airframe with more lift keeps the model's speeds (its
+        true stall angle may be lower than the model's)."""
+        return math.sqrt(min(max(self.scale, 1.0), self.max_scale))
