@@ -23,6 +23,7 @@ from collections.abc import Callable
 
 import numpy as np
 
+from fw_offboard.airframe import stall_speed_mps, truth_of
 from fw_offboard.config import load_config
 from fw_offboard.links.embedded import EmbeddedLink
 from fw_offboard.links.faults import with_faults
@@ -135,6 +136,7 @@ def fly_one(sets: list[str]) -> dict[str, object]:
     s = run(cfg, with_faults(EmbeddedLink(cfg), cfg)).summary
     d = s.as_dict()
     d["sets"] = " ".join(sets)
+    d["true_stall_mps"] = stall_speed_mps(truth_of(cfg.airframe, cfg.truth), cfg.environment)
     return d
 
 
@@ -149,8 +151,20 @@ def wilson(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
     return (mid - half, mid + half)
 
 
+def _per_run(rows: list[dict[str, object]]) -> None:
+    """One line per run: verdict, touchdown airspeed over the TRUE stall speed, sink."""
+    for r in rows:
+        v_td, sink, v_s = (
+            r.get(k) for k in ("touchdown_airspeed_mps", "touchdown_sink_mps", "true_stall_mps")
+        )
+        ok = isinstance(v_td, float) and isinstance(v_s, float)
+        ratio = f"{v_td / v_s:.3f}" if ok else "-"  # type: ignore[operator]
+        sink_s = f"{sink:.3f}" if isinstance(sink, float) else "-"
+        print(f"   {r.get('verdict')!s:10} V_td/V_s {ratio:>5}  sink {sink_s:>5}  :: {r['sets']}")
+
+
 def report(name: str, rows: list[dict[str, object]], wall_s: float) -> None:
-    """Print the case's figures."""
+    """Print the case's figures (and, for the wind grid, every point's)."""
     n = len(rows)
     verdicts = Counter(str(r.get("verdict")) for r in rows)
     k = verdicts.get("success", 0)
@@ -173,6 +187,8 @@ def report(name: str, rows: list[dict[str, object]], wall_s: float) -> None:
                 failed[c["name"]] += 1
     if failed:
         print(f"   failed criteria {dict(failed)}")
+    if name == "wind":
+        _per_run(rows)
     worst = [r for r in rows if r.get("verdict") != "success"][:5]
     for r in worst:
         print(f"   not success: {r.get('verdict')} {r.get('verdict_reason')} :: {r['sets']}")

@@ -227,6 +227,9 @@ class Reference:
     #: approach and touchdown speeds are scaled by its square root.
     lift_estimate_tau_s: float = 3.0
     lift_scale_max: float = 1.7
+    #: Deceleration limit of the speed reference in the flare: the approach's headwind
+    #: increment (up to 2.5 m/s) is shed within the flare's few seconds.
+    flare_decel_mps2: float = 1.0
     #: Lift dump at touchdown: thrust idle and the nose brought down by a critically damped
     #: pitch reference of this natural frequency (faster than the flight one).
     derotate_omega_radps: float = 5.0

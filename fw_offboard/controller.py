@@ -24,6 +24,7 @@ from fw_offboard.guidance import (
     GlidePath,
     LiftEstimate,
     climb_rate_command,
+    flare_climb_floor_mps,
     plan_glide_path,
 )
 from fw_offboard.law import Reference, unified_law
@@ -41,6 +42,9 @@ from fw_offboard.state import Command, VehicleState
 _TAKEOFF_PHASES = (Phase.TAXI, Phase.ACCELERATION, Phase.ROTATION, Phase.CLIMB, Phase.ALTITUDE_HOLD)
 #: Time in the altitude hold before the trim integral learns (the capture is no trim error).
 TRIM_SETTLE_S = 3.0
+#: The flare is planned for at least this ground speed at touchdown (a headwind near the
+#: touchdown airspeed would make its slope vertical), m/s.
+FLARE_MIN_GROUND_SPEED_MPS = 1.0
 _ROLLING_TAKEOFF = (Phase.TAXI, Phase.ACCELERATION, Phase.ROTATION)
 #: Slowing to a stop on the runway: speed over the ground.
 _ROLL_OUT = (Phase.TOUCHDOWN, Phase.GROUND_ROLL, Phase.STOPPED, Phase.REJECTED_TAKEOFF)
@@ -156,6 +160,7 @@ class UnifiedController:
         self.go_arounds: list[str] = []
         self._abandoned = False
         self._climb_cmd_mps = 0.0
+        self._flare_entry_sink_mps = 0.0
         self._no_headway_s = 0.0
         self._rotation_s = 0.0  # time rolling at rotation without flying away
         if self.phase == Phase.APPROACH:
@@ -164,8 +169,12 @@ class UnifiedController:
     def _plan(self, st: VehicleState, intercept_m: float) -> GlidePath:
         sc = self.cfg.scenario
         alt0 = st.alt_m if sc.name == "landing" or self.go_arounds else sc.target_alt_m
+        # the flare's slope at touchdown is the design sink over the ground speed then: in
+        # a headwind (measured now) less than the airspeed
+        head = st.airspeed_mps - st.ground_speed_mps
         vtd = self.speeds.vtd_mps * self.lift.speed_factor()
-        return plan_glide_path(st.x_m, alt0, vtd, self.cfg.reference, intercept_m)
+        ground_td = max(vtd - head, FLARE_MIN_GROUND_SPEED_MPS)
+        return plan_glide_path(st.x_m, alt0, ground_td, self.cfg.reference, intercept_m)
 
     @property
     def done(self) -> bool:
@@ -222,6 +231,8 @@ class UnifiedController:
                 target = target + min(extra, 0.1 * self.v_stall_mps) + min(0.5 * head, 2.5)
         ground = self.phase in (P.TOUCHDOWN, P.GROUND_ROLL, P.STOPPED, P.REJECTED_TAKEOFF)
         decel = ref.rollout_decel_mps2 if ground else ref.decel_max_mps2
+        if self.phase == P.FLARE:  # shed a headwind increment before the wheels touch
+            decel = max(decel, ref.flare_decel_mps2)
         return target, ref.accel_max_mps2, decel
 
     def _pitch_command(self, st: VehicleState, dt_s: float) -> float:
@@ -236,6 +247,8 @@ class UnifiedController:
             assert self.path is not None
             alt_ref, slope = self.path.altitude_m(st.x_m)
         rate = climb_rate_command(st, alt_ref, slope, ref)
+        if self.phase == P.FLARE:  # never float: at least the height-based flare's sink
+            rate = min(rate, flare_climb_floor_mps(st.alt_m, self._flare_entry_sink_mps, ref))
         self._climb_cmd_mps = rate
         steady = self.phase in (P.APPROACH, P.FLARE) or (
             self.phase == P.ALTITUDE_HOLD and self.phase_time_s >= TRIM_SETTLE_S
@@ -252,6 +265,8 @@ class UnifiedController:
         if phase == Phase.APPROACH and (self.path is None or self.go_arounds):
             self.path = self._plan(st, self.cfg.scenario.glide_intercept_m)
             self._no_headway_s = 0.0
+        if phase == Phase.FLARE:
+            self._flare_entry_sink_mps = max(-self._climb_cmd_mps, 0.0)
         if phase == Phase.ALTITUDE_HOLD:
             self.path_loop.reset()  # the climb ran on the pitch limit: nothing to keep
         if phase in (Phase.TOUCHDOWN, Phase.GROUND_ROLL):

@@ -75,6 +75,21 @@ def climb_rate_command(st: VehicleState, alt_ref_m: float, dalt_dx: float, ref: 
     return min(max(cmd, -ref.sink_rate_max_mps), ref.climb_rate_mps)
 
 
+def flare_climb_floor_mps(alt_m: float, entry_sink_mps: float, ref: Reference) -> float:
+    """The least sink the flare commands at a height: from the sink at flare entry down to
+    ``flare_sink_mps`` at the runway, linear in height (PX4's flare shape).
+
+    The flare path h_ref(x) sinks at the ground speed times its slope: in a strong headwind
+    the ground speed at touchdown is small and the path alone would float (a 5 m/s headwind
+    at 5.5 m/s airspeed leaves 0.5 m/s over the ground). Flown through the air, the flare
+    comes down in the same few seconds whatever the wind.
+    """
+    s_td = ref.flare_sink_mps
+    s_e = max(entry_sink_mps, s_td)
+    frac = min(max(alt_m / ref.flare_height_m, 0.0), 1.0)
+    return -(s_td + (s_e - s_td) * frac)
+
+
 def alpha_limit_rad(af: Airframe, ref: Reference) -> float:
     """The largest alpha the outer loop asks for: ``alpha_max_rad``, and at least
     ``stall_alpha_margin_rad`` below the law's model stall angle."""
