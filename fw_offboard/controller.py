@@ -45,6 +45,9 @@ TRIM_SETTLE_S = 3.0
 #: The flare is planned for at least this ground speed at touchdown (a headwind near the
 #: touchdown airspeed would make its slope vertical), m/s.
 FLARE_MIN_GROUND_SPEED_MPS = 1.0
+#: The height-based flare floor sits this much above the flare path's own command: in calm
+#: air the two coincide, and the lower of two noisy commands would sink more, m/s.
+FLARE_FLOOR_MARGIN_MPS = 0.05
 _ROLLING_TAKEOFF = (Phase.TAXI, Phase.ACCELERATION, Phase.ROTATION)
 #: Slowing to a stop on the runway: speed over the ground.
 _ROLL_OUT = (Phase.TOUCHDOWN, Phase.GROUND_ROLL, Phase.STOPPED, Phase.REJECTED_TAKEOFF)
@@ -171,7 +174,7 @@ class UnifiedController:
         alt0 = st.alt_m if sc.name == "landing" or self.go_arounds else sc.target_alt_m
         # the flare's slope at touchdown is the design sink over the ground speed then: in
         # a headwind (measured now) less than the airspeed
-        head = st.airspeed_mps - st.ground_speed_mps
+        head = self._seen.airspeed_mps - self._seen.ground_speed_mps  # filtered
         vtd = self.speeds.vtd_mps * self.lift.speed_factor()
         ground_td = max(vtd - head, FLARE_MIN_GROUND_SPEED_MPS)
         return plan_glide_path(st.x_m, alt0, ground_td, self.cfg.reference, intercept_m)
@@ -247,8 +250,9 @@ class UnifiedController:
             assert self.path is not None
             alt_ref, slope = self.path.altitude_m(st.x_m)
         rate = climb_rate_command(st, alt_ref, slope, ref)
-        if self.phase == P.FLARE:  # never float: at least the height-based flare's sink
-            rate = min(rate, flare_climb_floor_mps(st.alt_m, self._flare_entry_sink_mps, ref))
+        if self.phase == P.FLARE:  # never float: nearly the height-based flare's sink
+            least = flare_climb_floor_mps(st.alt_m, self._flare_entry_sink_mps, ref)
+            rate = min(rate, least + FLARE_FLOOR_MARGIN_MPS)
         self._climb_cmd_mps = rate
         steady = self.phase in (P.APPROACH, P.FLARE) or (
             self.phase == P.ALTITUDE_HOLD and self.phase_time_s >= TRIM_SETTLE_S
