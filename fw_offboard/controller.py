@@ -24,7 +24,14 @@ from fw_offboard.decisions import (
     rough_air,
     unstable_approach,
 )
-from fw_offboard.guidance import FlightPathLoop, GlidePath, climb_rate_command, plan_glide_path
+from fw_offboard.guidance import (
+    FlightPathLoop,
+    GlidePath,
+    LiftEstimate,
+    climb_rate_command,
+    flare_climb_floor_mps,
+    plan_glide_path,
+)
 from fw_offboard.law import Reference, unified_law
 from fw_offboard.phases import PhaseLimits, next_phase
 from fw_offboard.records import LawRecord, Phase
@@ -40,6 +47,12 @@ from fw_offboard.state import Command, VehicleState
 _TAKEOFF_PHASES = (Phase.TAXI, Phase.ACCELERATION, Phase.ROTATION, Phase.CLIMB, Phase.ALTITUDE_HOLD)
 #: Time in the altitude hold before the trim integral learns (the capture is no trim error).
 TRIM_SETTLE_S = 3.0
+#: The flare is planned for at least this ground speed at touchdown (a headwind near the
+#: touchdown airspeed would make its slope vertical), m/s.
+FLARE_MIN_GROUND_SPEED_MPS = 1.0
+#: The height-based flare floor sits this much above the flare path's own command: in calm
+#: air the two coincide, and the lower of two noisy commands would sink more, m/s.
+FLARE_FLOOR_MARGIN_MPS = 0.05
 _ROLLING_TAKEOFF = (Phase.TAXI, Phase.ACCELERATION, Phase.ROTATION)
 #: Slowing to a stop on the runway: speed over the ground.
 _ROLL_OUT = (Phase.TOUCHDOWN, Phase.GROUND_ROLL, Phase.STOPPED, Phase.REJECTED_TAKEOFF)
@@ -151,6 +164,7 @@ class UnifiedController:
         self.path: GlidePath | None = None
         self._held: tuple[int, SpeedSample, PitchSample] | None = None
         self.path_loop = FlightPathLoop(ref)
+        self.lift = LiftEstimate(ref.lift_estimate_tau_s, ref.lift_scale_max)
         self.decision_filter = DecisionFilter(ph.decision_filter_s)
         self.check = ApproachCheck(
             gate_m=ph.go_around_gate_m,
@@ -171,6 +185,7 @@ class UnifiedController:
         self._abandoned = False
         self.gust_meter = GustMeter(ph.gust_mean_tau_s, ph.gust_var_tau_s)
         self._climb_cmd_mps = 0.0
+        self._flare_entry_sink_mps = 0.0
         self._no_headway_s = 0.0
         self._rotation_s = 0.0  # time rolling at rotation without flying away
         self._takeoff_power = False  # from rotation until the lift-off is confirmed
@@ -180,7 +195,12 @@ class UnifiedController:
     def _plan(self, st: VehicleState, intercept_m: float) -> GlidePath:
         sc = self.cfg.scenario
         alt0 = st.alt_m if sc.name == "landing" or self.go_arounds else sc.target_alt_m
-        return plan_glide_path(st.x_m, alt0, self.speeds.vtd_mps, self.cfg.reference, intercept_m)
+        # the flare's slope at touchdown is the design sink over the ground speed then: in
+        # a headwind (measured now) less than the airspeed
+        head = self._seen.airspeed_mps - self._seen.ground_speed_mps  # filtered
+        vtd = self.speeds.vtd_mps * self.lift.speed_factor()
+        ground_td = max(vtd - head, FLARE_MIN_GROUND_SPEED_MPS)
+        return plan_glide_path(st.x_m, alt0, ground_td, self.cfg.reference, intercept_m)
 
     @property
     def done(self) -> bool:
@@ -218,6 +238,8 @@ class UnifiedController:
             P.REJECTED_TAKEOFF: 0.0,
         }
         target = targets[self.phase]
+        if self.phase in (P.APPROACH, P.FLARE):  # the airframe's lift, not the model's
+            target *= self.lift.speed_factor()
         ph = self.cfg.phases
         if self.phase in (P.ROTATION, P.CLIMB):  # no lift-off yet: more speed, up to a limit
             top = ph.rotation_speed_max_frac * self.v_stall_mps
@@ -231,12 +253,14 @@ class UnifiedController:
             target = max(target, self._gust_speed_mps())
         if self.phase in (P.APPROACH, P.FLARE):  # energy short: thrust for the flight path
             if self.phase == P.FLARE:
-                target = min(target + extra, s.vref_mps)
+                target = min(target + extra, s.vref_mps * self.lift.speed_factor())
             else:  # and half the headwind on the approach, so it still gets somewhere
                 head = max(0.0, self._seen.airspeed_mps - self._seen.ground_speed_mps)
                 target = target + min(extra, 0.1 * self.v_stall_mps) + min(0.5 * head, 2.5)
         ground = self.phase in (P.TOUCHDOWN, P.GROUND_ROLL, P.STOPPED, P.REJECTED_TAKEOFF)
         decel = ref.rollout_decel_mps2 if ground else ref.decel_max_mps2
+        if self.phase == P.FLARE:  # shed a headwind increment before the wheels touch
+            decel = max(decel, ref.flare_decel_mps2)
         return target, ref.accel_max_mps2, decel
 
     def _gust_speed_mps(self) -> float:
@@ -271,13 +295,21 @@ class UnifiedController:
             assert self.path is not None
             alt_ref, slope = self.path.altitude_m(st.x_m)
         rate = climb_rate_command(st, alt_ref, slope, ref)
+        if self.phase == P.FLARE:  # never float: nearly the height-based flare's sink
+            least = flare_climb_floor_mps(st.alt_m, self._flare_entry_sink_mps, ref)
+            rate = min(rate, least + FLARE_FLOOR_MARGIN_MPS)
         self._climb_cmd_mps = rate
         steady = self.phase in (P.APPROACH, P.FLARE) or (
             self.phase == P.ALTITUDE_HOLD and self.phase_time_s >= TRIM_SETTLE_S
         )
-        theta = self.path_loop.command(st, rate, self.airframe, self.env, dt_s, learn=steady)
-        if self.phase == P.FLARE:
-            theta = min(max(theta, ref.flare_pitch_min_rad), ref.flare_pitch_max_rad)
+        if steady and self.phase != P.FLARE:  # the flare decelerates and rotates
+            self.lift.update(st, rate, self.airframe, self.env, dt_s)
+        floor = ref.flare_pitch_min_rad if self.phase == P.FLARE else None
+        theta = self.path_loop.command(
+            st, rate, self.airframe, self.env, dt_s, learn=steady, pitch_floor_rad=floor
+        )
+        if self.phase == P.FLARE:  # under the touchdown pitch limit
+            theta = min(theta, ref.flare_pitch_max_rad)
         return theta
 
     def _update_takeoff_power(self, st: VehicleState, seen: VehicleState) -> None:
@@ -306,6 +338,7 @@ class UnifiedController:
             self._no_headway_s = 0.0
         if phase == Phase.FLARE:
             self.pitch_ref.omega = self.cfg.reference.flare_pitch_omega_radps
+            self._flare_entry_sink_mps = max(-self._climb_cmd_mps, 0.0)
         elif phase == Phase.GO_AROUND:
             self.pitch_ref.omega = self.cfg.reference.pitch_filter_omega_radps
         if phase == Phase.ALTITUDE_HOLD:
