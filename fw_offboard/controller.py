@@ -251,6 +251,10 @@ class UnifiedController:
                 ref.derotate_omega_radps if fast else ref.pitch_filter_omega_radps
             )
             self.pitch_ref.reset(st.pitch_rad, min(st.q_radps, 0.0))
+        if phase == Phase.TOUCHDOWN:
+            # the roll-out tracks the speed over the ground: start it there, not at the
+            # flare's airspeed (in a headwind that gap made the law add thrust on the runway)
+            self.speed_ref.u_d_mps = min(self.speed_ref.u_d_mps, st.u_mps)
 
     def _decide(self, st: VehicleState, seen: VehicleState, dt_s: float) -> Phase:
         """The next phase: the nominal machine, then the safety decisions over it."""
@@ -351,8 +355,10 @@ class UnifiedController:
         thrust, tau = out.thrust_n, out.pitch_accel_radps2
         if self.phase == Phase.STOPPED:
             thrust, tau = 0.0, 0.0
-        elif self.phase in (Phase.TOUCHDOWN, Phase.REJECTED_TAKEOFF):
-            thrust = 0.0  # idle: lift dump at touchdown, or stopping on the runway
+        elif self.phase in (Phase.TOUCHDOWN, Phase.GROUND_ROLL, Phase.REJECTED_TAKEOFF):
+            # idle: lift dump at touchdown, and no speed (lift) back on the runway, where a
+            # gust can still lift the aircraft at pitch 0; or stopping a rejected take-off
+            thrust = 0.0
         self._held = (st.timestamp_us, speed, pitch)
         sp = self.cfg.setpoint
         q_sp = st.q_radps + sp.rate_time_constant_s * tau
