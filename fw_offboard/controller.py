@@ -250,7 +250,10 @@ class UnifiedController:
             self.pitch_ref.omega = (
                 ref.derotate_omega_radps if fast else ref.pitch_filter_omega_radps
             )
-            self.pitch_ref.reset(st.pitch_rad, min(st.q_radps, 0.0))
+            # at touchdown from the measured rate too: a reference that starts at q_d = 0
+            # while the nose still rises leaves the (slow) feedback to take the rest off
+            q0 = st.q_radps if fast else min(st.q_radps, 0.0)
+            self.pitch_ref.reset(st.pitch_rad, q0)
         if phase == Phase.TOUCHDOWN:
             # the roll-out tracks the speed over the ground: start it there, not at the
             # flare's airspeed (in a headwind that gap made the law add thrust on the runway)
