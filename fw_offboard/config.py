@@ -64,7 +64,8 @@ _POSITIVE = {
         "v1_frac vr_frac vlof_frac v2_frac vref_frac vtd_frac speed_tau_s accel_max_mps2 "
         "decel_max_mps2 rollout_decel_mps2 pitch_filter_omega_radps pitch_filter_zeta "
         "alpha_max_rad climb_rate_mps sink_rate_max_mps alt_gain_per_s glide_angle_rad "
-        "flare_height_m flare_sink_mps takeoff_d landing_d derotate_omega_radps"
+        "flare_height_m flare_sink_mps takeoff_d landing_d derotate_omega_radps "
+        "flare_pitch_omega_radps"
     ),
     "phases": (
         "taxi_exit_frac climb_capture_m stop_speed_mps decision_filter_s rotation_speed_max_frac "

@@ -225,6 +225,9 @@ class Reference:
     #: Lift dump at touchdown: thrust idle and the nose brought down by a critically damped
     #: pitch reference of this natural frequency (faster than the flight one).
     derotate_omega_radps: float = 5.0
+    #: In the flare the pitch reference runs at this natural frequency (faster than the
+    #: flight one): pitch lag is what lets a downdraft near the ground reach the runway.
+    flare_pitch_omega_radps: float = 8.0
     glide_angle_rad: float = 0.0873
     flare_height_m: float = 1.2
     flare_sink_mps: float = 0.15

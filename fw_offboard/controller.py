@@ -242,14 +242,15 @@ class UnifiedController:
             self._no_headway_s = 0.0
         if phase == Phase.ALTITUDE_HOLD:
             self.path_loop.reset()  # the climb ran on the pitch limit: nothing to keep
+        ref = self.cfg.reference
+        self.pitch_ref.omega = {  # the flare and the lift dump: faster pitch
+            Phase.FLARE: ref.flare_pitch_omega_radps,
+            Phase.TOUCHDOWN: ref.derotate_omega_radps,
+        }.get(phase, ref.pitch_filter_omega_radps)
         if phase in (Phase.TOUCHDOWN, Phase.GROUND_ROLL):
             # derotate from where the aircraft is, not from where the flare wanted it; at
             # touchdown fast (lift dump), then at the flight filter's pace
-            ref = self.cfg.reference
             fast = phase == Phase.TOUCHDOWN
-            self.pitch_ref.omega = (
-                ref.derotate_omega_radps if fast else ref.pitch_filter_omega_radps
-            )
             # at touchdown from the measured rate too: a reference that starts at q_d = 0
             # while the nose still rises leaves the (slow) feedback to take the rest off
             q0 = st.q_radps if fast else min(st.q_radps, 0.0)
