@@ -337,21 +337,26 @@ class UnifiedController:
             self.path = self._plan(st, self.cfg.scenario.glide_intercept_m)
             self._no_headway_s = 0.0
         if phase == Phase.FLARE:
-            self.pitch_ref.omega = self.cfg.reference.flare_pitch_omega_radps
             self._flare_entry_sink_mps = max(-self._climb_cmd_mps, 0.0)
-        elif phase == Phase.GO_AROUND:
-            self.pitch_ref.omega = self.cfg.reference.pitch_filter_omega_radps
         if phase == Phase.ALTITUDE_HOLD:
             self.path_loop.reset()  # the climb ran on the pitch limit: nothing to keep
+        ref = self.cfg.reference
+        self.pitch_ref.omega = {  # the flare and the lift dump: faster pitch
+            Phase.FLARE: ref.flare_pitch_omega_radps,
+            Phase.TOUCHDOWN: ref.derotate_omega_radps,
+        }.get(phase, ref.pitch_filter_omega_radps)
         if phase in (Phase.TOUCHDOWN, Phase.GROUND_ROLL):
             # derotate from where the aircraft is, not from where the flare wanted it; at
             # touchdown fast (lift dump), then at the flight filter's pace
-            ref = self.cfg.reference
             fast = phase == Phase.TOUCHDOWN
-            self.pitch_ref.omega = (
-                ref.derotate_omega_radps if fast else ref.pitch_filter_omega_radps
-            )
-            self.pitch_ref.reset(st.pitch_rad, min(st.q_radps, 0.0))
+            # at touchdown from the measured rate too: a reference that starts at q_d = 0
+            # while the nose still rises leaves the (slow) feedback to take the rest off
+            q0 = st.q_radps if fast else min(st.q_radps, 0.0)
+            self.pitch_ref.reset(st.pitch_rad, q0)
+        if phase == Phase.TOUCHDOWN:
+            # the roll-out tracks the speed over the ground: start it there, not at the
+            # flare's airspeed (in a headwind that gap made the law add thrust on the runway)
+            self.speed_ref.u_d_mps = min(self.speed_ref.u_d_mps, st.u_mps)
 
     def _decide(self, st: VehicleState, seen: VehicleState, dt_s: float) -> Phase:
         """The next phase: the nominal machine, then the safety decisions over it."""
@@ -466,8 +471,10 @@ class UnifiedController:
         thrust, tau = out.thrust_n, out.pitch_accel_radps2
         if self.phase == Phase.STOPPED:
             thrust, tau = 0.0, 0.0
-        elif self.phase in (Phase.TOUCHDOWN, Phase.REJECTED_TAKEOFF):
-            thrust = 0.0  # idle: lift dump at touchdown, or stopping on the runway
+        elif self.phase in (Phase.TOUCHDOWN, Phase.GROUND_ROLL, Phase.REJECTED_TAKEOFF):
+            # idle: lift dump at touchdown, and no speed (lift) back on the runway, where a
+            # gust can still lift the aircraft at pitch 0; or stopping a rejected take-off
+            thrust = 0.0
         elif self._takeoff_power:
             thrust = max(thrust, self.cfg.phases.takeoff_thrust_frac * self.airframe.thrust_max_n)
         self._held = (st.timestamp_us, speed, pitch)
