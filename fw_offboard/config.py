@@ -65,11 +65,13 @@ _POSITIVE = {
         "decel_max_mps2 rollout_decel_mps2 pitch_filter_omega_radps pitch_filter_zeta "
         "alpha_max_rad climb_rate_mps sink_rate_max_mps alt_gain_per_s glide_angle_rad "
         "flare_height_m flare_sink_mps takeoff_d landing_d derotate_omega_radps "
-        "flare_pitch_omega_radps"
+        "flare_pitch_omega_radps flare_pitch_max_rad flare_decel_mps2 lift_scale_max"
     ),
     "phases": (
         "taxi_exit_frac climb_capture_m stop_speed_mps decision_filter_s rotation_speed_max_frac "
-        "max_takeoff_roll_s go_around_gate_m path_tolerance_m min_airspeed_frac no_headway_s"
+        "max_takeoff_roll_s go_around_gate_m path_tolerance_m min_airspeed_frac no_headway_s "
+        "takeoff_power_lift_frac liftoff_confirm_height_m balloon_m touchdown_zone_m "
+        "gust_mean_tau_s gust_var_tau_s hold_speed_max_frac rotation_pitch_accel_max_radps2"
     ),
     "scenario": (
         "target_alt_m landing_alt_m landing_u_mps runway_after_touchdown_m runway_length_m "
@@ -84,7 +86,7 @@ _NON_NEGATIVE = {
     "estimate": "cd0_scale mu_scale",
     "reference": (
         "climb_rate_gain_radpmps climb_rate_integral_gain_radpm trim_integral_limit_rad "
-        "flare_energy_gain_s stall_alpha_margin_rad"
+        "flare_energy_gain_s stall_alpha_margin_rad lift_estimate_tau_s"
     ),
     "scenario": "hold_time_s glide_intercept_m",
     "environment": "w20_mps",
@@ -95,7 +97,10 @@ _NON_NEGATIVE = {
     ),
     "link": "loss_prob burst_loss_prob latency_s jitter_s outage_s",
     "verdict": "max_sink_mps max_touchdown_miss_m max_bounces",
-    "phases": "rotation_speed_ramp_mps2 abort_margin_m sink_excess_mps max_go_arounds",
+    "phases": (
+        "rotation_speed_ramp_mps2 abort_margin_m sink_excess_mps max_go_arounds "
+        "takeoff_thrust_frac gust_settle_s gust_sigma_factor hold_gust_sigma_factor"
+    ),
 }
 _PROBABILITIES = {"link": "loss_prob burst_loss_prob"}
 
