@@ -264,16 +264,16 @@ def main(argv: list[str] | None = None) -> int:
         max_sim_s=args.max_time,
     )
     mode = "HITL real time" if serial_ep else f"SITL lockstep, speed {args.speed:g}"
-    print(
-        f"fw-hil: serving the {args.scenario} plant on {link_name} ({mode}, "
-        f"step {bridge.dt_us} us)",
-        file=sys.stderr,
-        flush=True,
-    )
     if threading.current_thread() is threading.main_thread():
         signal.signal(signal.SIGTERM, lambda *_: session.stop())  # end cleanly, keep logs
     status = EXIT_OK
-    try:
+    try:  # from the "serving" line on, Ctrl-C is an interrupt with its logs kept
+        print(
+            f"fw-hil: serving the {args.scenario} plant on {link_name} ({mode}, "
+            f"step {bridge.dt_us} us)",
+            file=sys.stderr,
+            flush=True,
+        )
         if server is not None:
             session.serve_tcp(server)
         else:
