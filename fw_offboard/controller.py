@@ -13,8 +13,6 @@ from dataclasses import dataclass, replace
 
 from fw_offboard.airframe import estimate_of, lift_drag_n, stall_speed_mps
 from fw_offboard.config import Config
-from fw_offboard.config import Phases as PhasesConfig
-from fw_offboard.config import Reference as ReferenceConfig
 from fw_offboard.decisions import (
     ApproachCheck,
     DecisionFilter,
@@ -39,8 +37,10 @@ from fw_offboard.reference import (
     PitchReference,
     PitchSample,
     SpeedReference,
+    Speeds,
     SpeedSample,
     gaussian_pitch,
+    rotation_pitch_sample,
 )
 from fw_offboard.state import Command, VehicleState
 
@@ -75,45 +75,6 @@ class ControlStep:
     law: LawRecord
     phase: Phase
     phase_changed: bool
-
-
-@dataclass(frozen=True, slots=True)
-class Speeds:
-    """The scenario's target airspeeds (the paper's fractions of the law's V_stall)."""
-
-    v1_mps: float
-    vr_mps: float
-    vlof_mps: float
-    v2_mps: float
-    vref_mps: float
-    vtd_mps: float
-
-    @classmethod
-    def of(cls, ref: ReferenceConfig, v_stall_mps: float) -> Speeds:
-        """The speeds of reference config ``ref`` for a stall speed."""
-        vs = v_stall_mps
-        return cls(
-            ref.v1_frac * vs,
-            ref.vr_frac * vs,
-            ref.vlof_frac * vs,
-            ref.v2_frac * vs,
-            ref.vref_frac * vs,
-            ref.vtd_frac * vs,
-        )
-
-
-def rotation_pitch_sample(pitch: PitchSample, ph: PhasesConfig) -> PitchSample:
-    """The rotation's pitch reference with its acceleration limited to
-    ``phases.rotation_pitch_accel_max_radps2`` (0: not limited).
-
-    A step of the rotation command asks omega^2 x the rotation pitch at once (2.6 rad/s^2
-    here), and the law passes it on as tau; a link that loses the setpoints after it keeps
-    that tau on the plant (0.4 s of it is 1 rad/s of pitch rate: a stall).
-    """
-    a = ph.rotation_pitch_accel_max_radps2
-    if a <= 0.0:
-        return pitch
-    return replace(pitch, q_d_dot_radps2=min(max(pitch.q_d_dot_radps2, -a), a))
 
 
 def start_phase(scenario: str) -> Phase:

@@ -8,7 +8,10 @@ dq_d/dt are exact for the reference the law is given (no finite differences).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
+
+from fw_offboard.config import Phases as PhasesConfig
+from fw_offboard.config import Reference as ReferenceConfig
 
 
 @dataclass(frozen=True, slots=True)
@@ -97,3 +100,42 @@ def gaussian_pitch(speed: SpeedSample, theta_lim_rad: float, c: float, d: float)
     q = theta * g * vd
     qdot = q * g * vd + theta * (-1.0 / (d * d)) * vd * vd + theta * g * vdd
     return PitchSample(theta, q, qdot)
+
+
+@dataclass(frozen=True, slots=True)
+class Speeds:
+    """The scenario's target airspeeds (the paper's fractions of the law's V_stall)."""
+
+    v1_mps: float
+    vr_mps: float
+    vlof_mps: float
+    v2_mps: float
+    vref_mps: float
+    vtd_mps: float
+
+    @classmethod
+    def of(cls, ref: ReferenceConfig, v_stall_mps: float) -> Speeds:
+        """The speeds of reference config ``ref`` for a stall speed."""
+        vs = v_stall_mps
+        return cls(
+            ref.v1_frac * vs,
+            ref.vr_frac * vs,
+            ref.vlof_frac * vs,
+            ref.v2_frac * vs,
+            ref.vref_frac * vs,
+            ref.vtd_frac * vs,
+        )
+
+
+def rotation_pitch_sample(pitch: PitchSample, ph: PhasesConfig) -> PitchSample:
+    """The rotation's pitch reference with its acceleration limited to
+    ``phases.rotation_pitch_accel_max_radps2`` (0: not limited).
+
+    A step of the rotation command asks omega^2 x the rotation pitch at once (2.6 rad/s^2
+    here), and the law passes it on as tau; a link that loses the setpoints after it keeps
+    that tau on the plant (0.4 s of it is 1 rad/s of pitch rate: a stall).
+    """
+    a = ph.rotation_pitch_accel_max_radps2
+    if a <= 0.0:
+        return pitch
+    return replace(pitch, q_d_dot_radps2=min(max(pitch.q_d_dot_radps2, -a), a))
