@@ -71,7 +71,7 @@ _POSITIVE = {
         "taxi_exit_frac climb_capture_m stop_speed_mps decision_filter_s rotation_speed_max_frac "
         "max_takeoff_roll_s go_around_gate_m path_tolerance_m min_airspeed_frac no_headway_s "
         "takeoff_power_lift_frac liftoff_confirm_height_m balloon_m touchdown_zone_m "
-        "gust_mean_tau_s gust_var_tau_s hold_speed_max_frac rotation_pitch_accel_max_radps2"
+        "gust_mean_tau_s gust_var_tau_s hold_speed_max_frac"
     ),
     "scenario": (
         "target_alt_m landing_alt_m landing_u_mps runway_after_touchdown_m runway_length_m "
@@ -99,7 +99,8 @@ _NON_NEGATIVE = {
     "verdict": "max_sink_mps max_touchdown_miss_m max_bounces",
     "phases": (
         "rotation_speed_ramp_mps2 abort_margin_m sink_excess_mps max_go_arounds "
-        "takeoff_thrust_frac gust_settle_s gust_sigma_factor hold_gust_sigma_factor"
+        "takeoff_thrust_frac gust_settle_s gust_sigma_factor hold_gust_sigma_factor "
+        "rotation_pitch_accel_max_radps2"
     ),
 }
 _PROBABILITIES = {"link": "loss_prob burst_loss_prob"}

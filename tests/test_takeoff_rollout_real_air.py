@@ -1,0 +1,48 @@
+"""Issue 9 take-off and roll-out mechanisms: take-off power from near the lift-off to
+0.3 m, the rotation's limited pitch acceleration, idle thrust on the runway after touchdown.
+Each is checked against the same flight with the mechanism off."""
+
+import numpy as np
+import pytest
+
+from fw_offboard.api import simulate
+
+NOISY = ["scenario.name=takeoff", "sensors.noise_scale=1", "sensors.latency_s=0.04"]
+
+
+def _liftoff_window(series) -> slice:
+    """From the first airborne sample until the true altitude reaches 0.3 m."""
+    i0 = int(np.argmax(series["on_ground"] == 0))
+    return slice(i0, i0 + int(np.argmax(series["alt_m"][i0:] >= 0.3)))
+
+
+@pytest.mark.parametrize("seed", [1, 2])
+def test_takeoff_power_holds_full_thrust_through_the_liftoff_under_sensor_noise(seed):
+    on = simulate([*NOISY, f"sensors.seed={seed}"])
+    w = _liftoff_window(on.series)
+    t_max = on.config.airframe.thrust_max_n
+    assert w.stop > w.start
+    assert np.all(on.series["thrust_n"][w] == t_max)  # no noise in it
+    assert on.summary.takeoff_recontacts == 0 and on.summary.verdict == "success"
+    off = simulate([*NOISY, f"sensors.seed={seed}", "phases.takeoff_thrust_frac=0"])
+    assert off.series["thrust_n"][_liftoff_window(off.series)].min() < 0.5 * t_max  # chatter
+
+
+def test_rotation_pitch_acceleration_is_limited():
+    def peak(keys: list[str]) -> float:
+        f = simulate(["scenario.name=takeoff", *keys])
+        rotation = np.array(f.phase_names) == "rotation"
+        return float(np.abs(f.series["q_d_dot_radps2"][rotation]).max())
+
+    assert peak([]) <= 0.6 + 1e-12
+    assert peak(["phases.rotation_pitch_accel_max_radps2=0"]) > 2.0  # the step it replaces
+
+
+def test_thrust_is_idle_on_the_runway_after_touchdown_in_a_headwind():
+    f = simulate(["scenario.name=landing", "environment.headwind_mps=2"])
+    phase = np.array(f.phase_names)
+    rolling = (phase == "touchdown") | (phase == "ground_roll")
+    assert rolling.sum() > 50
+    assert np.all(f.series["thrust_n"][rolling] == 0.0)
+    assert f.series["thrust_cmd_n"][rolling].max() > 0.0  # the law still asks for some
+    assert f.summary.bounces == 0 and f.summary.verdict == "success"
