@@ -30,7 +30,7 @@ REPORT = "report.html"
 #: Default batches per worker: enough to balance the load, few enough to keep overhead low.
 BATCHES_PER_WORKER = 4
 MAX_DEFAULT_BATCH = 50
-_PACKAGES = ("fw-offboard", "numpy", "pyarrow", "matplotlib", "dask", "distributed")
+_PACKAGES = ("fw-offboard", "numpy", "numba", "pyarrow", "matplotlib", "dask", "distributed")
 
 Progress = Callable[[int, int], None]
 
