@@ -13,7 +13,7 @@ from dataclasses import dataclass, replace
 
 from fw_offboard.airframe import stall_alpha_rad, trim_alpha_rad
 from fw_offboard.config import Airframe, Environment, Phases
-from fw_offboard.state import VehicleState
+from fw_offboard.state import VehicleState, measured_updraft_mps
 
 
 class DecisionFilter:
@@ -170,7 +170,7 @@ class GustMeter:
 
     def step(self, st: VehicleState, dt_s: float) -> None:
         """Take the measured state ``st``, ``dt_s`` after the previous one."""
-        w = st.climb_rate_mps - st.airspeed_mps * math.sin(st.pitch_rad - st.alpha_rad)
+        w = measured_updraft_mps(st, st.airspeed_mps)
         if self._mean is None:
             self._mean = (st.airspeed_mps, w)
             return

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 from fw_offboard.airframe import lift_drag_n, stall_alpha_rad, trim_alpha_rad
 from fw_offboard.config import Airframe, Environment, Reference
-from fw_offboard.state import VehicleState
+from fw_offboard.state import VehicleState, measured_updraft_mps
 
 
 @dataclass(frozen=True, slots=True)
@@ -121,7 +121,7 @@ def _unlimited_pitch(
     v = max(st.airspeed_mps, 1.0)
     # the climb rate over the ground is the air's plus the air mass's own (an updraft): fly
     # the path relative to the air that gives the commanded one over the ground
-    updraft = ref.updraft_gain * (st.climb_rate_mps - v * math.sin(st.pitch_rad - st.alpha_rad))
+    updraft = ref.updraft_gain * measured_updraft_mps(st, v)
     gamma_c = math.asin(min(max((climb_rate_cmd_mps - updraft) / v, -0.5), 0.5))
     alpha = trim_alpha_rad(v, af.mass_kg * env.g_mps2 * math.cos(gamma_c), af, env)
     return gamma_c + alpha + ref.climb_rate_gain_radpmps * (climb_rate_cmd_mps - st.climb_rate_mps)

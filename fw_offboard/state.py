@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 
@@ -46,3 +47,9 @@ class Command:
     pitch_accel_radps2: float
     pitch_rate_sp_radps: float
     pitch_sp_rad: float
+
+
+def measured_updraft_mps(st: VehicleState, airspeed_mps: float) -> float:
+    """The air mass's own climb rate: the climb over the ground less the climb through the
+    air at ``airspeed_mps``, h_dot - V sin(theta - alpha)."""
+    return st.climb_rate_mps - airspeed_mps * math.sin(st.pitch_rad - st.alpha_rad)
