@@ -96,25 +96,6 @@ def alpha_limit_rad(af: Airframe, ref: Reference) -> float:
     return min(ref.alpha_max_rad, stall_alpha_rad(af)[1] - ref.stall_alpha_margin_rad)
 
 
-def pitch_command(
-    st: VehicleState,
-    climb_rate_cmd_mps: float,
-    af: Airframe,
-    env: Environment,
-    ref: Reference,
-    trim_rad: float = 0.0,
-) -> float:
-    """Pitch that flies the commanded climb rate: gamma_c + trim alpha + rate feedback.
-
-    ``trim_rad`` is the integral part (:class:`FlightPathLoop`): the alpha the law's model
-    gets wrong. Limited to the configured pitch range and to :func:`alpha_limit_rad` above
-    the air-relative flight path (pitch minus the measured alpha), which keeps the wing off
-    the stall in wind and gusts too.
-    """
-    raw = _unlimited_pitch(st, climb_rate_cmd_mps, af, env, ref) + trim_rad
-    return _limited_pitch(raw, st, af, ref)
-
-
 def _unlimited_pitch(
     st: VehicleState, climb_rate_cmd_mps: float, af: Airframe, env: Environment, ref: Reference
 ) -> float:
