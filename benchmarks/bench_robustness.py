@@ -14,7 +14,6 @@ draws do not depend on N or the pool.
 from __future__ import annotations
 
 import argparse
-import math
 import multiprocessing as mp
 import sys
 import time
@@ -24,6 +23,7 @@ from collections.abc import Callable
 import numpy as np
 
 from fw_offboard.airframe import stall_speed_mps, truth_of
+from fw_offboard.campaign.stats import wilson_interval
 from fw_offboard.config import load_config
 from fw_offboard.links.embedded import EmbeddedLink
 from fw_offboard.links.faults import with_faults
@@ -140,17 +140,6 @@ def fly_one(sets: list[str]) -> dict[str, object]:
     return d
 
 
-def wilson(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
-    """Wilson score interval of k successes in n."""
-    if n == 0:
-        return (0.0, 1.0)
-    p = k / n
-    den = 1 + z * z / n
-    mid = (p + z * z / (2 * n)) / den
-    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / den
-    return (mid - half, mid + half)
-
-
 def _per_run(rows: list[dict[str, object]]) -> None:
     """One line per run: verdict, touchdown airspeed over the TRUE stall speed, sink."""
     for r in rows:
@@ -168,7 +157,7 @@ def report(name: str, rows: list[dict[str, object]], wall_s: float) -> None:
     n = len(rows)
     verdicts = Counter(str(r.get("verdict")) for r in rows)
     k = verdicts.get("success", 0)
-    lo, hi = wilson(k, n)
+    lo, hi = wilson_interval(k, n)
     print(f"== {name}: n={n}, {wall_s:.0f} s wall")
     rate = 100 * k / max(n, 1)
     print(f"   success {k}/{n} = {rate:.1f} % (Wilson 95 %: {100 * lo:.1f}-{100 * hi:.1f} %)")
