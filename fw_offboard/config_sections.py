@@ -237,8 +237,9 @@ class Reference:
     #: increment (up to 2.5 m/s) is shed within the flare's few seconds.
     flare_decel_mps2: float = 1.0
     #: Lift dump at touchdown: thrust idle and the nose brought down by a critically damped
-    #: pitch reference of this natural frequency (faster than the flight one).
-    derotate_omega_radps: float = 5.0
+    #: pitch reference of this natural frequency (faster than the flight one; at 12 rad/s
+    #: the nose is down within about 0.3 s, asking up to the elevator's ~20 rad/s^2).
+    derotate_omega_radps: float = 12.0
     glide_angle_rad: float = 0.0873
     flare_height_m: float = 1.2
     flare_sink_mps: float = 0.15

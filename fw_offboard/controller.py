@@ -53,6 +53,9 @@ FLARE_MIN_GROUND_SPEED_MPS = 1.0
 #: The height-based flare floor sits this much above the flare path's own command: in calm
 #: air the two coincide, and the lower of two noisy commands would sink more, m/s.
 FLARE_FLOOR_MARGIN_MPS = 0.05
+#: The lift dump waits for the mains: a sink rate under this says the runway has stopped the
+#: descent (over MAVLink ``on_ground`` is a height of 2 cm, reached before the contact).
+MAINS_ON_SINK_MPS = 0.05
 _ROLLING_TAKEOFF = (Phase.TAXI, Phase.ACCELERATION, Phase.ROTATION)
 #: Slowing to a stop on the runway: speed over the ground.
 _ROLL_OUT = (Phase.TOUCHDOWN, Phase.GROUND_ROLL, Phase.STOPPED, Phase.REJECTED_TAKEOFF)
@@ -147,6 +150,8 @@ class UnifiedController:
         self.gust_meter = GustMeter(ph.gust_mean_tau_s, ph.gust_var_tau_s)
         self._climb_cmd_mps = 0.0
         self._flare_entry_sink_mps = 0.0
+        #: Pitch held from the touchdown decision until the mains are on (None: they are).
+        self._touchdown_hold_rad: float | None = None
         self._no_headway_s = 0.0
         self._rotation_s = 0.0  # time rolling at rotation without flying away
         self._takeoff_power = False  # from rotation until the lift-off is confirmed
@@ -246,6 +251,10 @@ class UnifiedController:
 
     def _pitch_command(self, st: VehicleState, dt_s: float) -> float:
         ref, P = self.cfg.reference, Phase
+        if self.phase == P.TOUCHDOWN and self._touchdown_hold_rad is not None:
+            if st.climb_rate_mps < -MAINS_ON_SINK_MPS:  # still descending onto the mains
+                return self._touchdown_hold_rad
+            self._touchdown_hold_rad = None
         if self.phase in _NOSE_DOWN:
             return 0.0
         if self.phase == P.ROTATION:
@@ -315,6 +324,7 @@ class UnifiedController:
             q0 = st.q_radps if fast else min(st.q_radps, 0.0)
             self.pitch_ref.reset(st.pitch_rad, q0)
         if phase == Phase.TOUCHDOWN:
+            self._touchdown_hold_rad = st.pitch_rad
             # the roll-out tracks the speed over the ground: start it there, not at the
             # flare's airspeed (in a headwind that gap made the law add thrust on the runway)
             self.speed_ref.u_d_mps = min(self.speed_ref.u_d_mps, st.u_mps)

@@ -46,3 +46,25 @@ def test_thrust_is_idle_on_the_runway_after_touchdown_in_a_headwind():
     assert np.all(f.series["thrust_n"][rolling] == 0.0)
     assert f.series["thrust_cmd_n"][rolling].max() > 0.0  # the law still asks for some
     assert f.summary.bounces == 0 and f.summary.verdict == "success"
+
+
+def test_fast_lift_dump_keeps_a_turbulent_touchdown_from_skipping():
+    # W20 = 2 m/s, seed 927225614: at 5.5 m/s and 0.07 rad of pitch an updraft lifts the
+    # aircraft again while the nose comes down; at 5 rad/s it skipped four times.
+    turb = [
+        "scenario.name=landing",
+        "environment.wind_profile=log",
+        "environment.turbulence=dryden",
+        "environment.w20_mps=2",
+        "environment.headwind_mps=2",
+        "environment.seed=927225614",
+    ]
+    fast = simulate(turb)
+    slow = simulate([*turb, "reference.derotate_omega_radps=5"])
+    assert slow.summary.bounces is not None and slow.summary.bounces > 1
+    assert fast.summary.bounces is not None and fast.summary.bounces <= 1
+    assert fast.summary.verdict == "success"
+    phase = np.array(fast.phase_names)
+    t = fast.time_s
+    dump = t[phase == "touchdown"]
+    assert dump[-1] - dump[0] < 0.4  # nose on its gear within 0.4 s of the contact
