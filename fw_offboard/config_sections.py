@@ -242,7 +242,9 @@ class Reference:
     derotate_omega_radps: float = 12.0
     glide_angle_rad: float = 0.0873
     flare_height_m: float = 1.2
-    flare_sink_mps: float = 0.15
+    #: Design sink at touchdown (the flare's final slope): under PX4's FW_LND_FL_SINK of
+    #: 0.25 m/s by what turbulence adds (the wheels touch when a downdraft sinks it most).
+    flare_sink_mps: float = 0.12
     pitch_profile: Literal["schedule", "gaussian"] = "schedule"
     takeoff_theta_lim_rad: float = 0.22
     takeoff_c: float = 2.0

@@ -64,7 +64,7 @@ def test_lift_estimate_keeps_the_model_speeds_with_more_lift_and_ignores_unstead
 
 
 def test_flare_floor_runs_from_the_entry_sink_to_the_design_sink():
-    ref = Reference()
+    ref = Reference(flare_sink_mps=0.15)
     assert flare_climb_floor_mps(ref.flare_height_m, 0.3, ref) == pytest.approx(-0.3)
     assert flare_climb_floor_mps(0.0, 0.3, ref) == pytest.approx(-ref.flare_sink_mps)
     assert flare_climb_floor_mps(0.6, 0.3, ref) == pytest.approx(-0.225)

@@ -48,23 +48,22 @@ def test_thrust_is_idle_on_the_runway_after_touchdown_in_a_headwind():
     assert f.summary.bounces == 0 and f.summary.verdict == "success"
 
 
-def test_fast_lift_dump_keeps_a_turbulent_touchdown_from_skipping():
-    # W20 = 2 m/s, seed 927225614: at 5.5 m/s and 0.07 rad of pitch an updraft lifts the
-    # aircraft again while the nose comes down; at 5 rad/s it skipped four times.
-    turb = [
+def test_fast_lift_dump_keeps_a_gust_at_contact_from_lifting_the_aircraft_again():
+    # A +0.5 m/s updraft over 0.5 s from 0.1 s before the calm landing's touchdown: at 5.5 m/s
+    # and 0.08 rad of pitch it lifts the aircraft again while the nose comes down; at 5 rad/s
+    # it skipped twice.
+    calm = simulate(["scenario.name=landing"]).summary.touchdown_time_s
+    assert calm is not None
+    gust = [
         "scenario.name=landing",
-        "environment.wind_profile=log",
-        "environment.turbulence=dryden",
-        "environment.w20_mps=2",
-        "environment.headwind_mps=2",
-        "environment.seed=927225614",
+        f"environment.gust_at={calm - 0.1:.2f}",
+        "environment.gust_vertical_mps=0.5",
+        "environment.gust_length_s=0.5",
     ]
-    fast = simulate(turb)
-    slow = simulate([*turb, "reference.derotate_omega_radps=5"])
+    slow = simulate([*gust, "reference.derotate_omega_radps=5"])
+    fast = simulate(gust)
     assert slow.summary.bounces is not None and slow.summary.bounces > 1
-    assert fast.summary.bounces is not None and fast.summary.bounces <= 1
-    assert fast.summary.verdict == "success"
+    assert fast.summary.bounces == 0 and fast.summary.verdict == "success"
     phase = np.array(fast.phase_names)
-    t = fast.time_s
-    dump = t[phase == "touchdown"]
+    dump = fast.time_s[phase == "touchdown"]
     assert dump[-1] - dump[0] < 0.4  # nose on its gear within 0.4 s of the contact
