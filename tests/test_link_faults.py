@@ -300,3 +300,42 @@ def test_fly_short_outage_is_flown_through(tmp_path):
     h = Harness(cfg, ServerOptions(target=LINK_ADDR, params={"COM_OF_LOSS_T": 1.0}))
     assert fly_on_harness(_fly_args(tmp_path / "g"), cfg, h) == 0
     assert h.server.shell.counters.offboard_losses == 0
+
+
+def _command(t_us: int, q_radps: float, tau: float, cfg) -> Command:
+    q_sp = q_radps + cfg.setpoint.rate_time_constant_s * tau
+    return Command(t_us, 0.0, 0.0, tau, q_sp, 0.0)
+
+
+def test_embedded_hold_flies_the_kept_rate_setpoint_like_px4():
+    # PX4 keeps a setpoint, never a raw pitch acceleration: held, the rate loop brings q to
+    # q_sp (tau = (q_sp - q) / T) instead of accelerating the nose for ever
+    cfg = load_config(sets=["scenario.name=landing"])
+    link = EmbeddedLink(cfg)
+    st = link.receive()
+    link.send(_command(st.timestamp_us, st.q_radps, 3.0, cfg))  # fresh: tau as given
+    q1 = link.state.q_radps
+    assert q1 == pytest.approx(st.q_radps + 3.0 * cfg.sim.control_dt_s, rel=1e-9)
+    q_sp = st.q_radps + cfg.setpoint.rate_time_constant_s * 3.0
+    for _ in range(50):  # 1 s with nothing arriving
+        link.hold()
+    assert link.state.q_radps == pytest.approx(q_sp, abs=1e-3)  # not q0 + 3 rad/s
+    # the step's tau gives the rate loop's exact end rate: q_sp + (q - q_sp) e^(-dt/T)
+    q_now = link.state.q_radps
+    link.hold()
+    k = np.exp(-cfg.sim.control_dt_s / cfg.setpoint.rate_time_constant_s)
+    assert link.state.q_radps == pytest.approx(q_sp + (q_now - q_sp) * k, rel=1e-9)
+
+
+def test_embedded_command_on_an_old_state_goes_through_the_rate_loop():
+    cfg = load_config(sets=["scenario.name=landing"])
+    fresh, late = EmbeddedLink(cfg), EmbeddedLink(cfg)
+    st = fresh.receive()
+    for link in (fresh, late):
+        link.send(_command(st.timestamp_us, st.q_radps, 3.0, cfg))
+    q = fresh.state.q_radps
+    # the next command is built on the first state again (the new one was lost)
+    fresh.send(_command(fresh.receive().timestamp_us, q, 3.0, cfg))
+    late.send(_command(st.timestamp_us, st.q_radps, 3.0, cfg))
+    assert fresh.state.q_radps == pytest.approx(q + 3.0 * cfg.sim.control_dt_s, rel=1e-9)
+    assert late.state.q_radps < fresh.state.q_radps  # q_sp of the old state, approached

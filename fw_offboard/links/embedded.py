@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
+import math
+
 from fw_offboard.config import Config
 from fw_offboard.records import ContactEvent, EventRecord, PlantRecord
 from fw_offboard.state import Command, VehicleState
+from sim_plant.attitude_loop import AttitudeLoopGains, pitch_rate_setpoint
 from sim_plant.dynamics import PlantInputs, PlantState
 from sim_plant.observe import initial_plant_state, vehicle_state
 from sim_plant.plant import Plant
@@ -15,6 +18,14 @@ class EmbeddedLink:
     """The plant in the same process: ``send`` holds the command for one control period.
 
     The control period is ``sim.substeps`` whole physics steps of ``sim.physics_dt_s``.
+    A command computed on the state of now applies its pitch acceleration tau as given. One
+    computed on an older state (a state lost or late on a faulty link), and the last one
+    when none arrived (:meth:`hold`), are flown the way PX4 flies a setpoint it keeps: its
+    pitch-rate setpoint (``setpoint.mode = "attitude"``: its pitch setpoint through the
+    attitude loop) through the rate loop on the pitch rate of now, tau = (q_sp - q) / T
+    (``setpoint.rate_time_constant_s``, averaged exactly over each physics step). PX4 never
+    keeps a raw pitch acceleration: a nose-down tau held through a loss burst used to slam
+    the nose gear at 1.3 rad/s.
     ``receive`` measures the plant through ``cfg.sensors``
     (:class:`~sim_plant.state_errors.StateErrors`: noise, and latency to the physics step);
     with both off the state is the plant's, measured perfectly.
@@ -36,6 +47,12 @@ class EmbeddedLink:
             state or initial_plant_state(cfg),
         )
         self._record: PlantRecord | None = None
+        self._last: Command | None = None
+        sp = cfg.setpoint
+        self._gains = AttitudeLoopGains(
+            attitude_time_constant_s=sp.attitude_time_constant_s,
+            rate_time_constant_s=sp.rate_time_constant_s,
+        )
         errors = StateErrors(cfg.sensors)
         self.errors: StateErrors | None = errors if errors.active else None
 
@@ -61,11 +78,39 @@ class EmbeddedLink:
 
     def send(self, command: Command) -> None:
         """Apply ``command`` for one control period and advance the plant."""
-        self._apply(PlantInputs(command.thrust_n, command.pitch_accel_radps2))
+        self._last = command
+        if command.timestamp_us >= self.plant.time_us:  # computed on the state of now
+            self._apply(PlantInputs(command.thrust_n, command.pitch_accel_radps2))
+        else:
+            self._follow(command)
 
     def hold(self) -> None:
-        """Advance one control period with the inputs in force (no command arrived)."""
-        self._apply(self.plant.inputs)
+        """Advance one control period on the last command kept (no command arrived)."""
+        if self._last is None:
+            self._apply(self.plant.inputs)
+        else:
+            self._follow(self._last)
+
+    def _kept_inputs(self, command: Command) -> PlantInputs:
+        """What PX4's loops make of a kept setpoint on the state of now (class notes)."""
+        st, g, dt = self.plant.state, self._gains, self.plant.dt_s
+        if self.cfg.setpoint.mode == "attitude":
+            q_sp = pitch_rate_setpoint(command.pitch_sp_rad, st.pitch_rad, g)
+        else:
+            q_sp = command.pitch_rate_sp_radps
+        # q' = (q_sp - q) / T over the step: the tau that gives its exact end rate
+        k = g.rate_time_constant_s
+        tau = (q_sp - st.q_radps) * -math.expm1(-dt / k) / dt
+        tau = min(max(tau, -g.tau_max_radps2), g.tau_max_radps2)
+        return PlantInputs(command.thrust_n, tau)
+
+    def _follow(self, command: Command) -> None:
+        self._record = self.plant.record(self._kept_inputs(command))
+        errors, p = self.errors, self.plant
+        for _ in range(self.n_sub):
+            p.step(self._kept_inputs(command))
+            if errors is not None and errors.latency_us:
+                errors.push(p.time_us, p.state, p.forces)
 
     def _apply(self, inputs: PlantInputs) -> None:
         self._record = self.plant.record(inputs)

@@ -24,10 +24,11 @@ granularity. What the controller and the plant see when nothing new arrives:
 
 - a state lost or late: the controller is given the previous state again (same
   timestamp), or, later, the late one;
-- a setpoint lost or late: the plant keeps the last command (the embedded link's
-  ``hold()``: one control period with the inputs in force); over MAVLink nothing is sent
-  (PX4 keeps the last setpoint, and after COM_OF_LOSS_T flies its offboard-loss failsafe,
-  which the MAVLink link reports as leaving OFFBOARD).
+- a setpoint lost or late: the plant keeps the last setpoint (the embedded link's
+  ``hold()`` flies it as PX4 does, through the rate loop on the pitch rate of now; so does
+  a command computed on a state that was lost or late); over MAVLink nothing is sent (PX4
+  keeps the last setpoint, and after COM_OF_LOSS_T flies its offboard-loss failsafe, which
+  the MAVLink link reports as leaving OFFBOARD).
 
 The very first state always gets through (the runner needs it to start). All randomness is
 ``np.random.default_rng`` seeded from ``link.seed``: six streams (loss, burst, jitter; per
