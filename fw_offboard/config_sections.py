@@ -240,6 +240,9 @@ class Reference:
     #: pitch reference of this natural frequency (faster than the flight one; at 12 rad/s
     #: the nose is down within about 0.3 s, asking up to the elevator's ~20 rad/s^2).
     derotate_omega_radps: float = 12.0
+    #: ... with its pitch acceleration limited to this (0: not limited), so a setpoint that
+    #: a lossy link holds on the plant cannot slam the nose gear.
+    derotate_pitch_accel_max_radps2: float = 4.0
     glide_angle_rad: float = 0.0873
     flare_height_m: float = 1.2
     #: Design sink at touchdown (the flare's final slope): under PX4's FW_LND_FL_SINK of

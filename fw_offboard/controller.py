@@ -39,8 +39,8 @@ from fw_offboard.reference import (
     SpeedReference,
     Speeds,
     SpeedSample,
+    accel_limited,
     gaussian_pitch,
-    rotation_pitch_sample,
 )
 from fw_offboard.state import Command, VehicleState
 
@@ -318,10 +318,11 @@ class UnifiedController:
         if phase in (Phase.TOUCHDOWN, Phase.GROUND_ROLL):
             # derotate from where the aircraft is, not from where the flare wanted it; at
             # touchdown fast (lift dump), then at the flight filter's pace
-            fast = phase == Phase.TOUCHDOWN
             # at touchdown from the measured rate too: a reference that starts at q_d = 0
-            # while the nose still rises leaves the (slow) feedback to take the rest off
-            q0 = st.q_radps if fast else min(st.q_radps, 0.0)
+            # while the nose still rises leaves the (slow) feedback to take the rest off; in
+            # the ground roll from rest: the nose is on its gear, and a reference carrying
+            # the rate it met the gear with would run below it and pull the nose up after
+            q0 = st.q_radps if phase == Phase.TOUCHDOWN else 0.0
             self.pitch_ref.reset(st.pitch_rad, q0)
         if phase == Phase.TOUCHDOWN:
             self._touchdown_hold_rad = st.pitch_rad
@@ -421,7 +422,9 @@ class UnifiedController:
         else:
             pitch = self.pitch_ref.sample(self._pitch_command(st, dt_s))
             if self.phase == Phase.ROTATION:
-                pitch = rotation_pitch_sample(pitch, self.cfg.phases)
+                pitch = accel_limited(pitch, self.cfg.phases.rotation_pitch_accel_max_radps2)
+            elif self.phase == Phase.TOUCHDOWN:
+                pitch = accel_limited(pitch, ref.derotate_pitch_accel_max_radps2)
         if self.phase == Phase.STOPPED:
             pitch = PitchSample(0.0, 0.0, 0.0)
         reference = Reference(

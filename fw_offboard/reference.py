@@ -10,7 +10,6 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, replace
 
-from fw_offboard.config import Phases as PhasesConfig
 from fw_offboard.config import Reference as ReferenceConfig
 
 
@@ -127,15 +126,16 @@ class Speeds:
         )
 
 
-def rotation_pitch_sample(pitch: PitchSample, ph: PhasesConfig) -> PitchSample:
-    """The rotation's pitch reference with its acceleration limited to
-    ``phases.rotation_pitch_accel_max_radps2`` (0: not limited).
+def accel_limited(pitch: PitchSample, accel_max_radps2: float) -> PitchSample:
+    """``pitch`` with its acceleration dq_d/dt limited to +-``accel_max_radps2`` (0: not).
 
-    A step of the rotation command asks omega^2 x the rotation pitch at once (2.6 rad/s^2
-    here), and the law passes it on as tau; a link that loses the setpoints after it keeps
-    that tau on the plant (0.4 s of it is 1 rad/s of pitch rate: a stall).
+    A step of a pitch command asks omega^2 x the step at once, and the law passes it on as
+    tau; a link that loses the setpoints after it keeps that tau on the plant. In the
+    rotation a step asked 2.6 rad/s^2 (0.4 s of it is 1 rad/s of pitch rate: a stall); in
+    the lift dump at 12 rad/s it asked 11 rad/s^2, and 0.1 s of it held slammed the nose
+    gear at 1.3 rad/s.
     """
-    a = ph.rotation_pitch_accel_max_radps2
+    a = accel_max_radps2
     if a <= 0.0:
         return pitch
     return replace(pitch, q_d_dot_radps2=min(max(pitch.q_d_dot_radps2, -a), a))

@@ -67,3 +67,17 @@ def test_fast_lift_dump_keeps_a_gust_at_contact_from_lifting_the_aircraft_again(
     phase = np.array(fast.phase_names)
     dump = fast.time_s[phase == "touchdown"]
     assert dump[-1] - dump[0] < 0.4  # nose on its gear within 0.4 s of the contact
+
+
+def test_lift_dump_pitch_acceleration_is_limited_and_the_roll_starts_at_rest():
+    # a lossy link keeps the last rate setpoint: the lift dump may not ask a slam of the nose
+    f = simulate(["scenario.name=landing"])
+    phase = np.array(f.phase_names)
+    dump = phase == "touchdown"
+    assert dump.sum() > 3
+    assert np.abs(f.series["q_d_dot_radps2"][dump]).max() <= 4.0 + 1e-12
+    unlimited = simulate(["scenario.name=landing", "reference.derotate_pitch_accel_max_radps2=0"])
+    dump0 = np.array(unlimited.phase_names) == "touchdown"
+    assert np.abs(unlimited.series["q_d_dot_radps2"][dump0]).max() > 6.0
+    roll = np.flatnonzero(phase == "ground_roll")[0]
+    assert f.series["q_d_radps"][roll] == 0.0  # the nose is on its gear: reference at rest
