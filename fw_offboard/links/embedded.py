@@ -105,10 +105,13 @@ class EmbeddedLink:
         return PlantInputs(command.thrust_n, tau)
 
     def _follow(self, command: Command) -> None:
-        self._record = self.plant.record(self._kept_inputs(command))
         errors, p = self.errors, self.plant
-        for _ in range(self.n_sub):
-            p.step(self._kept_inputs(command))
+        inputs = self._kept_inputs(command)
+        self._record = p.record(inputs)
+        for i in range(self.n_sub):
+            if i:  # the rate loop runs on each physics step's pitch rate
+                inputs = self._kept_inputs(command)
+            p.step(inputs)
             if errors is not None and errors.latency_us:
                 errors.push(p.time_us, p.state, p.forces)
 
