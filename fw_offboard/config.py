@@ -87,7 +87,7 @@ _NON_NEGATIVE = {
     "reference": (
         "climb_rate_gain_radpmps climb_rate_integral_gain_radpm trim_integral_limit_rad "
         "flare_energy_gain_s stall_alpha_margin_rad lift_estimate_tau_s "
-        "derotate_pitch_accel_max_radps2"
+        "derotate_pitch_accel_max_radps2 rollout_rate_sp_max_radps"
     ),
     "scenario": "hold_time_s glide_intercept_m",
     "environment": "w20_mps",

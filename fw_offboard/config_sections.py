@@ -240,9 +240,14 @@ class Reference:
     #: pitch reference of this natural frequency (faster than the flight one; at 12 rad/s
     #: the nose is down within about 0.3 s, asking up to the elevator's ~20 rad/s^2).
     derotate_omega_radps: float = 12.0
-    #: ... with its pitch acceleration limited to this (0: not limited), so a setpoint that
-    #: a lossy link holds on the plant cannot slam the nose gear.
-    derotate_pitch_accel_max_radps2: float = 4.0
+    #: ... with its pitch acceleration limited to this (0: not limited; the cap below
+    #: does what 4 rad/s^2 here did for a lossy link, without slowing the lift dump).
+    derotate_pitch_accel_max_radps2: float = 0.0
+    #: The highest pitch-rate setpoint sent on the runway after touchdown (and in a
+    #: rejected take-off): the law's braking of the lift dump goes out as q_sp = q + T tau,
+    #: and a link that loses what follows keeps that rate; 0 still stops the rotation, at
+    #: the rate loop's pace, and never asks the nose up.
+    rollout_rate_sp_max_radps: float = 0.0
     glide_angle_rad: float = 0.0873
     flare_height_m: float = 1.2
     #: Design sink at touchdown (the flare's final slope): under PX4's FW_LND_FL_SINK of

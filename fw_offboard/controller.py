@@ -59,6 +59,8 @@ MAINS_ON_SINK_MPS = 0.05
 _ROLLING_TAKEOFF = (Phase.TAXI, Phase.ACCELERATION, Phase.ROTATION)
 #: Slowing to a stop on the runway: speed over the ground.
 _ROLL_OUT = (Phase.TOUCHDOWN, Phase.GROUND_ROLL, Phase.STOPPED, Phase.REJECTED_TAKEOFF)
+#: On the runway with thrust idle: after touchdown, and stopping a rejected take-off.
+_RUNWAY_IDLE = (Phase.TOUCHDOWN, Phase.GROUND_ROLL, Phase.REJECTED_TAKEOFF)
 #: Phases with the nose on the runway and thrust to idle or the law's roll-out.
 _NOSE_DOWN = (
     Phase.TAXI,
@@ -445,10 +447,14 @@ class UnifiedController:
         thrust, tau = out.thrust_n, out.pitch_accel_radps2
         if self.phase == Phase.STOPPED:
             thrust, tau = 0.0, 0.0
-        elif self.phase in (Phase.TOUCHDOWN, Phase.GROUND_ROLL, Phase.REJECTED_TAKEOFF):
+        elif self.phase in _RUNWAY_IDLE:
             # idle: lift dump at touchdown, and no speed (lift) back on the runway, where a
             # gust can still lift the aircraft at pitch 0; or stopping a rejected take-off
             thrust = 0.0
+            # and no nose-up rate setpoint: a lossy link kept one (the law braking the lift
+            # dump, q_sp = q + T tau = +1.2 rad/s) into 0.5 rad of pitch and a tail strike
+            q_sp_max = self.cfg.reference.rollout_rate_sp_max_radps
+            tau = min(tau, (q_sp_max - st.q_radps) / self.cfg.setpoint.rate_time_constant_s)
         elif self._takeoff_power:
             thrust = max(thrust, self.cfg.phases.takeoff_thrust_frac * self.airframe.thrust_max_n)
         self._held = (st.timestamp_us, speed, pitch)

@@ -2,11 +2,14 @@
 0.3 m, the rotation's limited pitch acceleration, idle thrust on the runway after touchdown.
 Each is checked against the same flight with the mechanism off."""
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
 from fw_offboard.api import simulate
 
+EXAMPLES = Path(__file__).resolve().parents[1] / "examples" / "campaigns"
 NOISY = ["scenario.name=takeoff", "sensors.noise_scale=1", "sensors.latency_s=0.04"]
 
 
@@ -69,15 +72,33 @@ def test_fast_lift_dump_keeps_a_gust_at_contact_from_lifting_the_aircraft_again(
     assert dump[-1] - dump[0] < 0.4  # nose on its gear within 0.4 s of the contact
 
 
-def test_lift_dump_pitch_acceleration_is_limited_and_the_roll_starts_at_rest():
-    # a lossy link keeps the last rate setpoint: the lift dump may not ask a slam of the nose
-    f = simulate(["scenario.name=landing"])
+def test_lift_dump_acceleration_limit_applies_and_the_roll_starts_at_rest():
+    f = simulate(["scenario.name=landing", "reference.derotate_pitch_accel_max_radps2=4"])
     phase = np.array(f.phase_names)
     dump = phase == "touchdown"
     assert dump.sum() > 3
     assert np.abs(f.series["q_d_dot_radps2"][dump]).max() <= 4.0 + 1e-12
-    unlimited = simulate(["scenario.name=landing", "reference.derotate_pitch_accel_max_radps2=0"])
+    unlimited = simulate(["scenario.name=landing"])  # the default: not limited
     dump0 = np.array(unlimited.phase_names) == "touchdown"
     assert np.abs(unlimited.series["q_d_dot_radps2"][dump0]).max() > 6.0
     roll = np.flatnonzero(phase == "ground_roll")[0]
     assert f.series["q_d_radps"][roll] == 0.0  # the nose is on its gear: reference at rest
+
+
+def _burst_run(k: int, *sets: str):
+    from fw_offboard.campaign.batches import fly_run
+    from fw_offboard.campaign.spec import base_config, read_spec
+    from fw_offboard.config import load_config, validate
+
+    spec = read_spec(EXAMPLES / "link-burst-20.toml")
+    base = validate(load_config(sets=list(sets), base=base_config(spec)))
+    return fly_run(spec, k, base=base)[0]
+
+
+def test_no_nose_up_rate_setpoint_on_the_runway_so_a_lossy_link_keeps_none():
+    # link-burst-20 run 288: a burst right after the law braked the lift dump's rotation
+    # (tau = +14.9 rad/s^2 on q = -0.33 rad/s, sent as q_sp = +1.16 rad/s)
+    capped = _burst_run(288)
+    assert capped["verdict"] == "success" and not capped["tail_strike"]
+    off = _burst_run(288, "reference.rollout_rate_sp_max_radps=1e9")
+    assert off["verdict"] == "unsafe" and off["tail_strike"]
