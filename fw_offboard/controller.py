@@ -445,6 +445,7 @@ class UnifiedController:
             on_ground_speed=self.phase in _ROLL_OUT,
         )
         thrust, tau = out.thrust_n, out.pitch_accel_radps2
+        sp = self.cfg.setpoint
         if self.phase == Phase.STOPPED:
             thrust, tau = 0.0, 0.0
         elif self.phase in _RUNWAY_IDLE:
@@ -454,11 +455,10 @@ class UnifiedController:
             # and no nose-up rate setpoint: a lossy link kept one (the law braking the lift
             # dump, q_sp = q + T tau = +1.2 rad/s) into 0.5 rad of pitch and a tail strike
             q_sp_max = self.cfg.reference.rollout_rate_sp_max_radps
-            tau = min(tau, (q_sp_max - st.q_radps) / self.cfg.setpoint.rate_time_constant_s)
+            tau = min(tau, (q_sp_max - st.q_radps) / sp.rate_time_constant_s)
         elif self._takeoff_power:
             thrust = max(thrust, self.cfg.phases.takeoff_thrust_frac * self.airframe.thrust_max_n)
         self._held = (st.timestamp_us, speed, pitch)
-        sp = self.cfg.setpoint
         q_sp = st.q_radps + sp.rate_time_constant_s * tau
         command = Command(
             timestamp_us=st.timestamp_us,

@@ -131,9 +131,9 @@ def accel_limited(pitch: PitchSample, accel_max_radps2: float) -> PitchSample:
 
     A step of a pitch command asks omega^2 x the step at once, and the law passes it on as
     tau; a link that loses the setpoints after it keeps that tau on the plant. In the
-    rotation a step asked 2.6 rad/s^2 (0.4 s of it is 1 rad/s of pitch rate: a stall); in
-    the lift dump at 12 rad/s it asked 11 rad/s^2, and 0.1 s of it held slammed the nose
-    gear at 1.3 rad/s.
+    rotation a step asked 2.6 rad/s^2 (0.4 s of it is 1 rad/s of pitch rate: a stall). The
+    lift dump can use it too (``reference.derotate_pitch_accel_max_radps2``), but by default
+    does not: there the runway's rate-setpoint cap does the link's part without slowing it.
     """
     a = accel_max_radps2
     if a <= 0.0:

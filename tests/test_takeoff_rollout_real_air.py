@@ -8,6 +8,9 @@ import numpy as np
 import pytest
 
 from fw_offboard.api import simulate
+from fw_offboard.campaign.batches import fly_run
+from fw_offboard.campaign.spec import base_config, read_spec
+from fw_offboard.config import load_config, validate
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples" / "campaigns"
 NOISY = ["scenario.name=takeoff", "sensors.noise_scale=1", "sensors.latency_s=0.04"]
@@ -86,10 +89,6 @@ def test_lift_dump_acceleration_limit_applies_and_the_roll_starts_at_rest():
 
 
 def _burst_run(k: int, *sets: str):
-    from fw_offboard.campaign.batches import fly_run
-    from fw_offboard.campaign.spec import base_config, read_spec
-    from fw_offboard.config import load_config, validate
-
     spec = read_spec(EXAMPLES / "link-burst-20.toml")
     base = validate(load_config(sets=list(sets), base=base_config(spec)))
     return fly_run(spec, k, base=base)[0]
