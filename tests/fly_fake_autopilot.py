@@ -59,6 +59,10 @@ class FakeOptions:
     leave_offboard_at_s: float | None = None  # "pilot" switches to MANUAL at this sim time
     mute_after_s: float | None = None  # stop all telemetry at this sim time
     physics_dt_s: float = 0.005
+    # Lockstep (as PX4 SITL with a lockstep simulator): in OFFBOARD, sim time runs at most this
+    # far past the last setpoint, so a stalled test process slows the flight instead of
+    # flying it without commands. None: free-running at ``speed`` (the link-loss tests).
+    lockstep_s: float | None = None
     default_interval_s: dict[int, float] = field(
         default_factory=lambda: {
             message_id("ATTITUDE"): 0.01,
@@ -297,7 +301,14 @@ class FakeAutopilot:
         wall0 = time.monotonic()
         while not self._stop.is_set():
             self._poll()
-            target = (time.monotonic() - wall0) * self.opts.speed
+            now = time.monotonic()
+            target = (now - wall0) * self.opts.speed
+            lock, last = self.opts.lockstep_s, self.last_sp_t
+            if lock is not None and self.mode == OFFBOARD and last is not None:
+                held = min(target, last + lock)
+                if held < target:
+                    # the clock restarts from here rather than catching up later
+                    target, wall0 = held, now - held / self.opts.speed
             n = 0
             while self.t_s < target and n < 50:
                 self._tick()

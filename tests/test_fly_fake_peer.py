@@ -33,6 +33,10 @@ ROOT = Path(__file__).resolve().parents[1]
 # wall time, shorter than a GIL or scheduler stall on a busy 2-core machine. These tests are
 # not about that window (fw-sim's tests are), so the fake's is 5 s of sim time.
 LOSS_S = 5.0
+# The flights that must succeed run the fake in lockstep: sim time waits for fw-offboard's
+# setpoints (at most 0.1 s of sim time ahead), so a stall on a busy machine cannot fly the
+# aircraft on an old command and turn a load spike into an unsafe verdict.
+LOCKSTEP_S = 0.1
 
 
 @pytest.fixture(autouse=True)
@@ -142,7 +146,7 @@ def _key(tmp_path: Path, hexkey: str = "ab" * 32) -> Path:
 def test_signed_link_flies_a_keyed_peer_and_unsigned_is_ignored(tmp_path, capsys):
     key = bytes.fromhex("ab" * 32)
     port = free_udp_port()
-    opts = FakeOptions(speed=10, of_loss_t_s=LOSS_S, signing_key=key)
+    opts = FakeOptions(speed=10, of_loss_t_s=LOSS_S, signing_key=key, lockstep_s=LOCKSTEP_S)
     cfg = _cfg("takeoff", "scenario.hold_time_s=2.0")
     with FakeAutopilot(("127.0.0.1", port), opts) as fake:
         rc = run_fly(_args(port, tmp_path / "s", signing_key=_key(tmp_path)), cfg)
@@ -166,7 +170,8 @@ def test_takeoff_over_the_fake_peer_with_logs(tmp_path, mode):
     port = free_udp_port()
     out = tmp_path / mode
     cfg = _cfg("takeoff", "scenario.hold_time_s=3.0")
-    with FakeAutopilot(("127.0.0.1", port), FakeOptions(speed=10, of_loss_t_s=LOSS_S)) as fake:
+    opts = FakeOptions(speed=10, of_loss_t_s=LOSS_S, lockstep_s=LOCKSTEP_S)
+    with FakeAutopilot(("127.0.0.1", port), opts) as fake:
         rc = run_fly(_args(port, out, setpoint=mode), cfg)
     assert rc == EXIT_OK
     s = json.loads((out / "summary.json").read_text())
@@ -238,7 +243,8 @@ def test_garbage_on_the_link_does_not_take_the_flight_down(tmp_path):
 
     cfg = _cfg("takeoff", "scenario.hold_time_s=3.0")
     t = threading.Thread(target=inject, daemon=True)
-    with FakeAutopilot(("127.0.0.1", port), FakeOptions(speed=10, of_loss_t_s=LOSS_S)) as fake:
+    opts = FakeOptions(speed=10, of_loss_t_s=LOSS_S, lockstep_s=LOCKSTEP_S)
+    with FakeAutopilot(("127.0.0.1", port), opts) as fake:
         t.start()
         try:
             rc = run_fly(_args(port, tmp_path / "g"), cfg)

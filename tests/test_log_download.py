@@ -140,14 +140,20 @@ def test_stalled_download_stays_part_then_resumes(
         assert not final.exists()
         # the link comes back: a rerun continues from the sidecar
         ap.stall_after_bytes = None
-        before = ap.data_sent_bytes
+        kept = parse_sidecar(sidecar_path(final).read_text(), entry)
+        assert kept is not None and kept.total() == r.bytes_received
+        asked_before = len(ap.requests)
         r2 = c.download(entry, out)
         # it resumes from exactly what the first try received (UDP may have lost some of
         # the 300 kB sent before the stall on a busy machine: those holes are asked again)
         assert r2.complete and r2.resumed_from_bytes == r.bytes_received > 100_000
-        # and it does not start over: a restart would send the whole log again. (How much is
-        # sent twice depends on UDP losses on a busy machine, so the bound is half the kept part.)
-        assert ap.data_sent_bytes - before < len(served) - r.bytes_received // 2
+        # and it does not start over: no request of the rerun asks for a byte it kept (how
+        # many requests there are depends on UDP losses; what they ask for does not)
+        asks = [q for q in ap.requests[asked_before:] if q["name"] == "LOG_REQUEST_DATA"]
+        assert asks
+        for q in asks:
+            lo, hi = int(q["ofs"]), int(q["ofs"]) + int(q["count"])
+            assert all(hi <= a or lo >= b for a, b in kept.ranges), (lo, hi, kept.ranges)
         assert final.read_bytes() == served and not sidecar_path(final).exists()
     finally:
         ap.stop()
