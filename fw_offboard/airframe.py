@@ -10,6 +10,7 @@ import math
 from dataclasses import fields, replace
 
 from fw_offboard.config import Airframe, Environment, Estimate, Truth
+from fw_offboard.jit import kernel
 
 #: Below this airspeed the angle of attack is taken as the pitch (no flow direction).
 V_EPS_MPS = 1e-3
@@ -20,9 +21,87 @@ def aspect_ratio(af: Airframe) -> float:
     return af.span_m * af.span_m / af.wing_area_m2
 
 
+# The formulas are compiled kernels of scalars (`fw_offboard.jit`): the plant's compiled
+# step calls them directly, the law through the thin wrappers below that take an Airframe.
+
+
+@kernel
+def stall_alphas(cl0: float, cla: float, clmax: float) -> tuple[float, float]:
+    """:func:`stall_alpha_rad` from the coefficients (a kernel)."""
+    return (-clmax - cl0) / cla, (clmax - cl0) / cla
+
+
+@kernel
+def lift_coefficient_of(alpha: float, cl0: float, cla: float, clmax: float, post: float) -> float:
+    """:func:`lift_coefficient` from the coefficients (a kernel)."""
+    cl = cl0 + cla * alpha
+    if -clmax <= cl <= clmax:
+        return cl
+    a_neg, a_pos = stall_alphas(cl0, cla, clmax)
+    plate = 2.0 * math.sin(alpha) * math.cos(alpha)
+    if cl > clmax:
+        return max(clmax - post * (alpha - a_pos), plate)
+    return min(-clmax + post * (a_neg - alpha), plate)
+
+
+@kernel
+def lift_drag_of(
+    v: float,
+    alpha: float,
+    k: float,
+    cl0: float,
+    cla: float,
+    clmax: float,
+    induced: float,
+    cd0: float,
+    post: float,
+) -> tuple[float, float]:
+    """:func:`lift_drag_from` with the :func:`aero_constants` unpacked (a kernel)."""
+    cl = cl0 + cla * alpha
+    if not -clmax <= cl <= clmax:
+        cl = lift_coefficient_of(alpha, cl0, cla, clmax, post)
+    qs = k * v * v
+    return qs * cl, qs * (cd0 + cl * cl * induced)
+
+
+@kernel
+def elevator_pitch_accel(
+    v_air: float,
+    alpha: float,
+    q: float,
+    elevator: float,
+    k: float,
+    chord: float,
+    cm0: float,
+    cma: float,
+    cmq: float,
+    cmde: float,
+    limit: float,
+    jyy: float,
+) -> float:
+    """:func:`pitch_accel_from_elevator` with :func:`elevator_constants` unpacked (a kernel)."""
+    de = min(max(elevator, -limit), limit)
+    v = max(v_air, V_EPS_MPS)
+    cm = cm0 + cma * alpha + cmq * chord * q / (2.0 * v) + cmde * de
+    moment = k * v_air * v_air * chord * cm
+    return moment / jyy
+
+
+def warm_up_kernels() -> None:
+    """Load the compiled kernels now (numba's first call in a process takes about 0.8 s).
+
+    Real-time loops (``fly``, ``fw-sim``, ``fw-hil``) call it before they start, so the
+    first control step or physics step is not the one that stalls.
+    """
+    stall_alphas(0.2, 5.0, 1.2)
+    lift_coefficient_of(0.1, 0.2, 5.0, 1.2, 2.0)
+    lift_drag_of(5.0, 0.1, 1.2, 0.2, 5.0, 1.2, 0.08, 0.04, 2.0)
+    elevator_pitch_accel(5.0, 0.1, 0.0, 0.0, 1.2, 0.7, 0.0, -2.7, -38.0, -1.0, 0.35, 0.35)
+
+
 def stall_alpha_rad(af: Airframe) -> tuple[float, float]:
     """Angles of attack (negative, positive) at which the linear C_L reaches -/+ C_Lmax."""
-    return ((-af.cl_max - af.cl0) / af.cl_alpha_per_rad, (af.cl_max - af.cl0) / af.cl_alpha_per_rad)
+    return stall_alphas(af.cl0, af.cl_alpha_per_rad, af.cl_max)
 
 
 def lift_coefficient(alpha_rad: float, af: Airframe) -> float:
@@ -31,14 +110,9 @@ def lift_coefficient(alpha_rad: float, af: Airframe) -> float:
     Past the stall angle C_L falls off linearly with ``post_stall_slope_per_rad`` but never
     below the flat-plate value ``2 sin(alpha) cos(alpha)``, so the curve stays continuous.
     """
-    cl = af.cl0 + af.cl_alpha_per_rad * alpha_rad
-    if -af.cl_max <= cl <= af.cl_max:
-        return cl
-    a_neg, a_pos = stall_alpha_rad(af)
-    plate = 2.0 * math.sin(alpha_rad) * math.cos(alpha_rad)
-    if cl > af.cl_max:
-        return max(af.cl_max - af.post_stall_slope_per_rad * (alpha_rad - a_pos), plate)
-    return min(-af.cl_max + af.post_stall_slope_per_rad * (a_neg - alpha_rad), plate)
+    return lift_coefficient_of(
+        alpha_rad, af.cl0, af.cl_alpha_per_rad, af.cl_max, af.post_stall_slope_per_rad
+    )
 
 
 def dynamic_factor(af: Airframe, env: Environment) -> float:
@@ -51,10 +125,10 @@ _CONSTANTS: dict[tuple[int, int], tuple] = {}
 
 def aero_constants(
     af: Airframe, env: Environment
-) -> tuple[float, float, float, float, float, float]:
-    """(K, C_L0, C_La, C_Lmax, 1 / (pi e AR), C_D0) for the hot path of the plant."""
-    # The hot path (four RK4 stages per physics step) reuses these per airframe object.
-    # Keyed by identity, checked by identity: hashing a dataclass each call costs more.
+) -> tuple[float, float, float, float, float, float, float]:
+    """(K, C_L0, C_La, C_Lmax, 1 / (pi e AR), C_D0, post-stall slope): :func:`lift_drag_of`'s."""
+    # Reused per airframe object: keyed by identity, checked by identity (hashing a
+    # dataclass each call costs more than the lift and drag).
     entry = _CONSTANTS.get((id(af), id(env)))
     if entry is None or entry[0] is not af or entry[1] is not env:
         if len(_CONSTANTS) > 256:
@@ -66,10 +140,26 @@ def aero_constants(
             af.cl_max,
             1.0 / (math.pi * af.oswald_e * aspect_ratio(af)),
             af.cd0,
+            af.post_stall_slope_per_rad,
         )
         entry = (af, env, consts)
         _CONSTANTS[(id(af), id(env))] = entry
     return entry[2]
+
+
+def elevator_constants(af: Airframe, env: Environment) -> tuple[float, ...]:
+    """(K, chord S / b, C_m0, C_m_alpha, C_m_q, C_m_delta_e, elevator limit, Jyy):
+    :func:`elevator_pitch_accel`'s."""
+    return (
+        dynamic_factor(af, env),
+        af.wing_area_m2 / af.span_m,
+        af.cm0,
+        af.cm_alpha_per_rad,
+        af.cm_q,
+        af.cm_delta_e_per_rad,
+        af.elevator_limit_rad,
+        af.jyy_kgm2,
+    )
 
 
 def lift_drag_n(
@@ -82,16 +172,11 @@ def lift_drag_n(
 def lift_drag_from(
     airspeed_mps: float, alpha_rad: float, constants: tuple, af: Airframe
 ) -> tuple[float, float]:
-    """Lift and drag (N) from :func:`aero_constants` fetched once (the plant's RK4 stages).
+    """Lift and drag (N) from :func:`aero_constants` fetched once.
 
     L = K V^2 C_L(alpha), D = K V^2 (C_D0 + C_L^2 / (pi e AR)).
     """
-    k, cl0, cla, clmax, induced, cd0 = constants
-    cl = cl0 + cla * alpha_rad
-    if not -clmax <= cl <= clmax:
-        cl = lift_coefficient(alpha_rad, af)
-    qs = k * airspeed_mps * airspeed_mps
-    return qs * cl, qs * (cd0 + cl * cl * induced)
+    return lift_drag_of(airspeed_mps, alpha_rad, *constants)  # type: ignore[no-any-return]
 
 
 def stall_speed_mps(af: Airframe, env: Environment) -> float:
@@ -124,18 +209,8 @@ def pitch_accel_from_elevator(
     C_m = C_m0 + C_m_alpha alpha + C_m_q c q / (2 V) + C_m_delta_e delta_e, with the
     elevator limited to +-``elevator_limit_rad`` and chord c = S / b.
     """
-    lim = af.elevator_limit_rad
-    de = min(max(elevator_rad, -lim), lim)
-    chord = af.wing_area_m2 / af.span_m
-    v = max(airspeed_mps, V_EPS_MPS)
-    cm = (
-        af.cm0
-        + af.cm_alpha_per_rad * alpha_rad
-        + af.cm_q * chord * q_radps / (2.0 * v)
-        + af.cm_delta_e_per_rad * de
-    )
-    moment = dynamic_factor(af, env) * airspeed_mps * airspeed_mps * chord * cm
-    return moment / af.jyy_kgm2
+    consts = elevator_constants(af, env)
+    return elevator_pitch_accel(airspeed_mps, alpha_rad, q_radps, elevator_rad, *consts)  # type: ignore[no-any-return]
 
 
 def truth_of(af: Airframe, truth: Truth) -> Airframe:

@@ -12,17 +12,20 @@ nose-up rate and cancels any further nose-up tau, not a flag on an impossible at
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
 from dataclasses import dataclass
+
+import numpy as np
 
 from fw_offboard.airframe import (
     V_EPS_MPS,
     aero_constants,
-    lift_drag_from,
-    lift_drag_n,
-    pitch_accel_from_elevator,
+    elevator_constants,
+    elevator_pitch_accel,
+    lift_drag_of,
+    warm_up_kernels,
 )
 from fw_offboard.config import Airframe, Environment
+from fw_offboard.jit import kernel
 
 _BISECT_ITERATIONS = 40
 #: Largest tilt of the relative flow on the runway from a vertical gust, rad.
@@ -117,43 +120,138 @@ class WindSample:
 CALM = WindSample()
 
 
-def _air_body(u: float, w: float, th: float, wd: WindSample) -> tuple[float, float]:
+# --- The compiled core ---------------------------------------------------------------------
+# Every function below is a kernel of scalars (`fw_offboard.jit`); :func:`advance` and
+# :func:`forces` are its typed edge. The plant's constants travel as one tuple ``P``
+# (:func:`plant_constants`); the inputs as (thrust, tau, has_elevator, elevator); the wind as
+# (headwind, updraft, pitch-rate gust). Event kinds are codes into :data:`EVENT_KINDS`.
+
+#: Contact event names by kernel code.
+EVENT_KINDS = ("liftoff", "touchdown", "stopped", "tail_strike")
+_LIFTOFF, _TOUCHDOWN, _STOPPED, _TAIL = 0, 1, 2, 3
+_NO_EVENT = -1
+#: Indices into the plant constants ``P``.
+_P_MASS, _P_G, _P_TMAX, _P_MU, _P_TAIL = 15, 16, 17, 18, 19
+
+_PLANT_CONSTANTS: dict[tuple[int, int], tuple] = {}
+
+
+def plant_constants(af: Airframe, env: Environment) -> tuple[float, ...]:
+    """The kernels' constants of an airframe in an environment: :func:`aero_constants` (7),
+    :func:`elevator_constants` (8), then mass, g, T_max, mu_roll and the tail-strike pitch."""
+    entry = _PLANT_CONSTANTS.get((id(af), id(env)))
+    if entry is None or entry[0] is not af or entry[1] is not env:
+        if len(_PLANT_CONSTANTS) > 256:
+            _PLANT_CONSTANTS.clear()
+        consts = (
+            *aero_constants(af, env),
+            *elevator_constants(af, env),
+            af.mass_kg,
+            env.g_mps2,
+            af.thrust_max_n,
+            af.mu_roll,
+            af.tail_strike_pitch_rad,
+        )
+        entry = (af, env, tuple(float(c) for c in consts))
+        _PLANT_CONSTANTS[(id(af), id(env))] = entry
+    return entry[2]
+
+
+@kernel
+def _lift_drag(v, a, P):
+    return lift_drag_of(v, a, P[0], P[1], P[2], P[3], P[4], P[5], P[6])
+
+
+@kernel
+def _tau(tau_in, has_elev, elev, v, alpha, q, P):
+    if not has_elev:
+        return tau_in
+    return elevator_pitch_accel(
+        v, alpha, q, elev, P[7], P[8], P[9], P[10], P[11], P[12], P[13], P[14]
+    )
+
+
+@kernel
+def _hypot(a, b):
+    """CPython's ``math.hypot`` of two floats, bit for bit (a correctly rounded norm: scaled
+    by a power of two, squares and sum in double-double, one differential correction); the
+    libm hypot numba would call differs from it in the last bit about once in 200."""
+    a, b = abs(a), abs(b)
+    mx = max(a, b)
+    if math.isinf(mx):
+        return mx
+    if math.isnan(a) or math.isnan(b):
+        return math.nan
+    if mx == 0.0:
+        return mx
+    tiny = 1.0
+    if math.frexp(mx)[1] < -1023:  # deep subnormal: normal first, as CPython does
+        tiny = 2.2250738585072014e-308
+        a, b, mx = a / tiny, b / tiny, mx / tiny
+    scale = math.ldexp(1.0, -math.frexp(mx)[1])
+    csum, frac1, frac2 = 1.0, 0.0, 0.0
+    for x in (a * scale, b * scale):
+        hi, lo = _dl_mul(x, x)
+        s = csum + hi
+        frac2 += (csum - s) + hi
+        csum = s
+        frac1 += lo
+    h = math.sqrt(csum - 1.0 + (frac1 + frac2))
+    hi, lo = _dl_mul(-h, h)
+    s = csum + hi
+    frac2 += (csum - s) + hi
+    csum = s
+    frac1 += lo
+    x = csum - 1.0 + (frac1 + frac2)
+    h += x / (2.0 * h)
+    return tiny * (h / scale)
+
+
+@kernel
+def _dl_mul(x, y):
+    """x y as an exact sum hi + lo (Dekker, Veltkamp splitting)."""
+    t = x * 134217729.0
+    xh = t - (t - x)
+    xl = x - xh
+    t = y * 134217729.0
+    yh = t - (t - y)
+    yl = y - yh
+    p = xh * yh
+    q = xh * yl + xl * yh
+    z = p + q
+    return z, p - z + q + xl * yl
+
+
+@kernel
+def _air_body(u, w, th, hw, up):
     """The air-relative velocity in body axes (ground velocity minus the wind's)."""
     st, ct = math.sin(th), math.cos(th)
-    hw, up = wd.headwind_mps, wd.updraft_mps
     return u + hw * ct - up * st, w + hw * st + up * ct
 
 
-def _air_relative(u: float, w: float, th: float, wd: WindSample) -> tuple[float, float]:
-    ua, wa = _air_body(u, w, th, wd)
-    v = math.hypot(ua, wa)
+@kernel
+def _air_relative(u, w, th, hw, up):
+    ua, wa = _air_body(u, w, th, hw, up)
+    v = _hypot(ua, wa)
     return v, (math.atan2(wa, ua) if v > V_EPS_MPS else th)
 
 
-def _tau(inp: PlantInputs, v: float, alpha: float, q: float, af: Airframe, env: Environment):
-    if inp.elevator_rad is None:
-        return inp.pitch_accel_radps2
-    return pitch_accel_from_elevator(v, alpha, q, inp.elevator_rad, af, env)
-
-
-def _air_deriv(y, T: float, inp: PlantInputs, af: Airframe, env: Environment, c: tuple, wd):
-    _, _, u, w, th, q = y
+@kernel
+def _air_deriv(y, T, tau_in, has_elev, elev, hw, up, qg, P):
+    u, w, th, q = y[2], y[3], y[4], y[5]
     st, ct = math.sin(th), math.cos(th)
-    if wd.updraft_mps == 0.0:
-        ua, wa = u + wd.headwind_mps * ct, w + wd.headwind_mps * st
+    if up == 0.0:
+        ua, wa = u + hw * ct, w + hw * st
     else:
-        ua, wa = _air_body(u, w, th, wd)
+        ua, wa = _air_body(u, w, th, hw, up)
     v = math.sqrt(ua * ua + wa * wa)
     if v > V_EPS_MPS:  # sin and cos of alpha straight from the air-relative velocity
         a, sa, ca = math.atan2(wa, ua), wa / v, ua / v
     else:
         a, sa, ca = th, st, ct
-    lift, drag = lift_drag_from(v, a, c, af)
-    g, m = env.g_mps2, af.mass_kg
-    if inp.elevator_rad is None:
-        tau = inp.pitch_accel_radps2
-    else:
-        tau = _tau(inp, v, a, q - wd.q_gust_radps, af, env)
+    lift, drag = _lift_drag(v, a, P)
+    g, m = P[_P_G], P[_P_MASS]
+    tau = _tau(tau_in, has_elev, elev, v, a, q - qg, P)
     return (
         u * ct + w * st,
         u * st - w * ct,
@@ -164,17 +262,59 @@ def _air_deriv(y, T: float, inp: PlantInputs, af: Airframe, env: Environment, c:
     )
 
 
-def _ground_aero(V: float, th: float, af, env, wd) -> tuple[float, ...]:
+@kernel
+def _rk4_air(y, dt, T, tau_in, has_elev, elev, hw, up, qg, P):
+    h = 0.5 * dt
+    k1 = _air_deriv(y, T, tau_in, has_elev, elev, hw, up, qg, P)
+    y2 = (
+        y[0] + h * k1[0],
+        y[1] + h * k1[1],
+        y[2] + h * k1[2],
+        y[3] + h * k1[3],
+        y[4] + h * k1[4],
+        y[5] + h * k1[5],
+    )
+    k2 = _air_deriv(y2, T, tau_in, has_elev, elev, hw, up, qg, P)
+    y3 = (
+        y[0] + h * k2[0],
+        y[1] + h * k2[1],
+        y[2] + h * k2[2],
+        y[3] + h * k2[3],
+        y[4] + h * k2[4],
+        y[5] + h * k2[5],
+    )
+    k3 = _air_deriv(y3, T, tau_in, has_elev, elev, hw, up, qg, P)
+    y4 = (
+        y[0] + dt * k3[0],
+        y[1] + dt * k3[1],
+        y[2] + dt * k3[2],
+        y[3] + dt * k3[3],
+        y[4] + dt * k3[4],
+        y[5] + dt * k3[5],
+    )
+    k4 = _air_deriv(y4, T, tau_in, has_elev, elev, hw, up, qg, P)
+    c = dt / 6.0
+    return (
+        y[0] + c * (k1[0] + 2.0 * (k2[0] + k3[0]) + k4[0]),
+        y[1] + c * (k1[1] + 2.0 * (k2[1] + k3[1]) + k4[1]),
+        y[2] + c * (k1[2] + 2.0 * (k2[2] + k3[2]) + k4[2]),
+        y[3] + c * (k1[3] + 2.0 * (k2[3] + k3[3]) + k4[3]),
+        y[4] + c * (k1[4] + 2.0 * (k2[4] + k3[4]) + k4[4]),
+        y[5] + c * (k1[5] + 2.0 * (k2[5] + k3[5]) + k4[5]),
+    )
+
+
+@kernel
+def _ground_aero(V, th, hw, up, P):
     """On the runway: (airspeed, alpha, lift, drag, vertical aero force, horizontal aero force).
 
     Horizontal air: alpha = theta, lift up, drag back (a flow from behind, in a tailwind at
     rest, pushes forward). An updraft tilts the relative flow by gamma_a = atan2(-w, V + u_w):
     lift and drag then both have vertical and horizontal parts.
     """
-    va = V + wd.headwind_mps
-    up = wd.updraft_mps
+    va = V + hw
     if up == 0.0 or va <= 0.0:
-        lift, drag = lift_drag_n(abs(va), th, af, env)
+        lift, drag = _lift_drag(abs(va), th, P)
         if va < 0:
             drag = -drag
         return abs(va), th, lift, drag, lift, -drag
@@ -182,71 +322,262 @@ def _ground_aero(V: float, th: float, af, env, wd) -> tuple[float, ...]:
     # model's range (a flat plate there pushes straight down, into the runway).
     ga = min(max(math.atan2(-up, va), -GROUND_FLOW_TILT_MAX_RAD), GROUND_FLOW_TILT_MAX_RAD)
     v = va / math.cos(ga)
-    lift, drag = lift_drag_n(v, th - ga, af, env)
+    lift, drag = _lift_drag(v, th - ga, P)
     sg, cg = math.sin(ga), math.cos(ga)
     return v, th - ga, lift, drag, lift * cg - drag * sg, -lift * sg - drag * cg
 
 
-def _ground_terms(V: float, th: float, q: float, T: float, inp, af, env, moving: bool, wd):
+@kernel
+def _ground_terms(V, th, q, T, tau_in, has_elev, elev, moving, hw, up, qg, P):
     """Ground roll: returns (accel along runway, R, friction, lift, drag, tau, va, alpha).
 
     ``moving`` is fixed for a whole step (the motion at its start): friction then keeps
     opposing that motion in every RK4 stage, and the step is cut where the speed reaches
     zero, so friction can stop the aircraft but never push it backwards.
     """
-    va, alpha, lift, drag, fz, fx = _ground_aero(V, th, af, env, wd)
-    m, g = af.mass_kg, env.g_mps2
+    va, alpha, lift, drag, fz, fx = _ground_aero(V, th, hw, up, P)
+    m, g = P[_P_MASS], P[_P_G]
     R = m * g - fz - T * math.sin(th)
     Rp = max(R, 0.0)
     F = T * math.cos(th) + fx
-    fmax = af.mu_roll * Rp
+    fmax = P[_P_MU] * Rp
     if moving or fmax < F:
         fric = fmax
         acc = (F - fric) / m
     else:  # at rest: static friction cancels the forward force (no reverse thrust exists)
         fric = F
         acc = 0.0
-    tau = _tau(inp, va, alpha, q - wd.q_gust_radps, af, env)
+    tau = _tau(tau_in, has_elev, elev, va, alpha, q - qg, P)
     if th <= 0.0 and q <= 0.0 and tau < 0.0:  # nose gear holds theta >= 0
         tau = 0.0
-    if th >= af.tail_strike_pitch_rad and q >= 0.0 and tau > 0.0:  # the tail holds it below
+    if th >= P[_P_TAIL] and q >= 0.0 and tau > 0.0:  # the tail holds it below
         tau = 0.0
     return acc, R, fric, lift, drag, tau, va, alpha
 
 
-def _ground_deriv(y, T: float, inp: PlantInputs, af: Airframe, env: Environment, moving, wd):
-    _, V, th, q = y
-    acc, *_rest, tau, _va, _alpha = _ground_terms(V, th, q, T, inp, af, env, moving, wd)
-    if (th <= 0.0 and q < 0.0) or (th >= af.tail_strike_pitch_rad and q > 0.0):
+@kernel
+def _ground_deriv(y, T, tau_in, has_elev, elev, moving, hw, up, qg, P):
+    V, th, q = y[1], y[2], y[3]
+    terms = _ground_terms(V, th, q, T, tau_in, has_elev, elev, moving, hw, up, qg, P)
+    acc, tau = terms[0], terms[5]
+    if (th <= 0.0 and q < 0.0) or (th >= P[_P_TAIL] and q > 0.0):
         q = 0.0
     return (V, acc, q, tau)
 
 
-def _rk4(f: Callable, y: tuple, dt: float, *args) -> tuple:
+@kernel
+def _roll(y, dt, T, tau_in, has_elev, elev, moving, hw, up, qg, P):
+    """The ground roll from ``y`` over ``dt`` (RK4)."""
     h = 0.5 * dt
-    k1 = f(y, *args)
-    k2 = f([a + h * b for a, b in zip(y, k1, strict=True)], *args)
-    k3 = f([a + h * b for a, b in zip(y, k2, strict=True)], *args)
-    k4 = f([a + dt * b for a, b in zip(y, k3, strict=True)], *args)
+    k1 = _ground_deriv(y, T, tau_in, has_elev, elev, moving, hw, up, qg, P)
+    y2 = (y[0] + h * k1[0], y[1] + h * k1[1], y[2] + h * k1[2], y[3] + h * k1[3])
+    k2 = _ground_deriv(y2, T, tau_in, has_elev, elev, moving, hw, up, qg, P)
+    y3 = (y[0] + h * k2[0], y[1] + h * k2[1], y[2] + h * k2[2], y[3] + h * k2[3])
+    k3 = _ground_deriv(y3, T, tau_in, has_elev, elev, moving, hw, up, qg, P)
+    y4 = (y[0] + dt * k3[0], y[1] + dt * k3[1], y[2] + dt * k3[2], y[3] + dt * k3[3])
+    k4 = _ground_deriv(y4, T, tau_in, has_elev, elev, moving, hw, up, qg, P)
     c = dt / 6.0
-    return tuple(
-        [
-            a + c * (b1 + 2.0 * (b2 + b3) + b4)
-            for a, b1, b2, b3, b4 in zip(y, k1, k2, k3, k4, strict=True)
-        ]
+    return (
+        y[0] + c * (k1[0] + 2.0 * (k2[0] + k3[0]) + k4[0]),
+        y[1] + c * (k1[1] + 2.0 * (k2[1] + k3[1]) + k4[1]),
+        y[2] + c * (k1[2] + 2.0 * (k2[2] + k3[2]) + k4[2]),
+        y[3] + c * (k1[3] + 2.0 * (k2[3] + k3[3]) + k4[3]),
     )
 
 
-def _bisect(pred: Callable[[float], bool], dt: float) -> float:
-    """Smallest fraction of ``dt`` (to bisection accuracy) at which ``pred`` becomes true."""
-    lo, hi = 0.0, dt
+@kernel
+def _ground_N(y, T, hw, up, P):
+    V, th = y[1], y[2]
+    fz = _ground_aero(V, th, hw, up, P)[4]
+    return fz + T * math.sin(th) - P[_P_MASS] * P[_P_G]
+
+
+@kernel
+def _to_state(x, V, th, q):
+    """A state on the runway: (x, alt, u, w, pitch, q, on_ground)."""
+    return (x, 0.0, V * math.cos(th), V * math.sin(th), th, q, True)
+
+
+@kernel
+def _airborne(x, V, th, q):
+    return (x, 0.0, V * math.cos(th), V * math.sin(th), th, q, False)
+
+
+@kernel
+def _clamp_nose(y):
+    x, V, th, q = y
+    if th < 0.0:
+        return (x, V, 0.0, max(q, 0.0))
+    return y
+
+
+@kernel
+def _clamp_tail(y, tail_rad):
+    """On the tail: pitch at the tail-strike angle, the runway's reaction stops the nose-up rate."""
+    x, V, th, q = y
+    if th >= tail_rad:
+        return (x, V, tail_rad, min(q, 0.0))
+    return y
+
+
+@kernel
+def _liftoff_airspeed(y, hw, up, P):
+    if up != 0.0:
+        return _ground_aero(y[1], y[2], hw, up, P)[0]
+    return y[1] + hw
+
+
+@kernel
+def _air_step(s, T, tau_in, has_elev, elev, dt, hw, up, qg, P):
+    """(state, time used, event kind, sink, pitch, airspeed, x) of one step in the air."""
+    y0 = (s[0], s[1], s[2], s[3], s[4], s[5])
+    y1 = _rk4_air(y0, dt, T, tau_in, has_elev, elev, hw, up, qg, P)
+    if y1[1] >= -_CONTACT_TOL_M:
+        return (y1[0], y1[1], y1[2], y1[3], y1[4], y1[5], False), dt, _NO_EVENT, 0.0, 0.0, 0.0, 0.0
+    lo, hi = 0.0, dt  # bisection: the first time the wheels reach the runway
     for _ in range(_BISECT_ITERATIONS):
         mid = 0.5 * (lo + hi)
-        if pred(mid):
+        if _rk4_air(y0, mid, T, tau_in, has_elev, elev, hw, up, qg, P)[1] < 0.0:
             hi = mid
         else:
             lo = mid
-    return hi
+    t = hi
+    x, _h, u, w, th, q = _rk4_air(y0, t, T, tau_in, has_elev, elev, hw, up, qg, P)
+    st, ct = math.sin(th), math.cos(th)
+    sink = -(u * st - w * ct)
+    V = u * ct + w * st  # horizontal speed kept; the vertical speed is absorbed
+    v_air = _air_relative(u, w, th, hw, up)[0]
+    pitch_at_contact = th
+    if th < 0.0:  # nose gear first: the runway sets the pitch to zero
+        th, q = 0.0, max(q, 0.0)
+    landed = _to_state(x, max(V, 0.0), th, q)
+    return landed, t, _TOUCHDOWN, sink, pitch_at_contact, v_air, x
+
+
+@kernel
+def _ground_step(s, T, tau_in, has_elev, elev, dt, hw, up, qg, P):
+    """(state, time used, event kind, sink, pitch, airspeed, x) of one step on the runway."""
+    th0 = s[4]
+    V0 = s[2] * math.cos(th0) + s[3] * math.sin(th0)
+    y0 = (s[0], V0, th0, s[5])
+    mv = V0 > 0.0
+    tail = P[_P_TAIL]
+    if th0 > tail:  # touched down nose-high: the tail meets the runway with the mains
+        y = _clamp_tail(y0, tail)
+        return _to_state(y[0], y[1], y[2], y[3]), 0.0, _TAIL, 0.0, th0, 0.0, y[0]
+    if _ground_N(y0, T, hw, up, P) >= 0.0 and V0 > 0.0:  # airborne at once
+        va = _liftoff_airspeed(y0, hw, up, P)
+        return _airborne(y0[0], y0[1], y0[2], y0[3]), 0.0, _LIFTOFF, 0.0, y0[2], va, y0[0]
+    y1 = _roll(y0, dt, T, tau_in, has_elev, elev, mv, hw, up, qg, P)
+    tail_cut = False
+    if th0 < tail < y1[2]:  # the tail reaches the runway inside the step: cut the step there
+        lo, hi = 0.0, dt
+        for _ in range(_BISECT_ITERATIONS):
+            mid = 0.5 * (lo + hi)
+            if _roll(y0, mid, T, tau_in, has_elev, elev, mv, hw, up, qg, P)[2] >= tail:
+                hi = mid
+            else:
+                lo = mid
+        dt = hi
+        tail_cut = True
+        y1 = _roll(y0, dt, T, tau_in, has_elev, elev, mv, hw, up, qg, P)
+    if _ground_N(y1, T, hw, up, P) >= 0.0 and y1[1] > 0.0:
+        lo, hi = 0.0, dt
+        for _ in range(_BISECT_ITERATIONS):
+            mid = 0.5 * (lo + hi)
+            ym = _roll(y0, mid, T, tau_in, has_elev, elev, mv, hw, up, qg, P)
+            if _ground_N(ym, T, hw, up, P) >= 0.0:
+                hi = mid
+            else:
+                lo = mid
+        t = hi
+        y = _roll(y0, t, T, tau_in, has_elev, elev, mv, hw, up, qg, P)
+        va = _liftoff_airspeed(y, hw, up, P)
+        return _airborne(y[0], y[1], y[2], y[3]), t, _LIFTOFF, 0.0, y[2], va, y[0]
+    if V0 > 0.0 and y1[1] < 0.0:  # friction stops the roll; it never reverses it
+        lo, hi = 0.0, dt
+        for _ in range(_BISECT_ITERATIONS):
+            mid = 0.5 * (lo + hi)
+            if _roll(y0, mid, T, tau_in, has_elev, elev, mv, hw, up, qg, P)[1] <= 0.0:
+                hi = mid
+            else:
+                lo = mid
+        t = hi
+        x, _V, th, q = _roll(y0, t, T, tau_in, has_elev, elev, mv, hw, up, qg, P)
+        stopped = _clamp_tail(_clamp_nose((x, 0.0, th, q)), tail)
+        st = _to_state(stopped[0], stopped[1], stopped[2], stopped[3])
+        return st, t, _STOPPED, 0.0, th, 0.0, x
+    if tail_cut:
+        y = _clamp_tail(y1, tail)
+        v_air = _ground_aero(y[1], tail, hw, up, P)[0]
+        return _to_state(y[0], y[1], y[2], y[3]), dt, _TAIL, 0.0, tail, v_air, y[0]
+    y = _clamp_tail(_clamp_nose(y1), tail)
+    return _to_state(y[0], y[1], y[2], y[3]), dt, _NO_EVENT, 0.0, 0.0, 0.0, 0.0
+
+
+@kernel
+def forces_kernel(s, T_in, tau_in, has_elev, elev, hw, up, qg, P):
+    """:func:`forces` on tuples: (airspeed, alpha, lift, drag, R, friction, tau, climb rate,
+    ground speed)."""
+    T = min(max(T_in, 0.0), P[_P_TMAX])
+    th, q = s[4], s[5]
+    if s[6]:
+        V = s[2] * math.cos(th) + s[3] * math.sin(th)
+        acc, R, fric, lift, drag, tau, va, alpha = _ground_terms(
+            V, th, q, T, tau_in, has_elev, elev, V > 0.0, hw, up, qg, P
+        )
+        return (va, alpha, lift, drag, max(R, 0.0), fric, tau, 0.0, V)
+    v, a = _air_relative(s[2], s[3], th, hw, up)
+    lift, drag = _lift_drag(v, a, P)
+    u, w = s[2], s[3]
+    return (
+        v,
+        a,
+        lift,
+        drag,
+        0.0,
+        0.0,
+        _tau(tau_in, has_elev, elev, v, a, q - qg, P),
+        u * math.sin(th) - w * math.cos(th),
+        u * math.cos(th) + w * math.sin(th),
+    )
+
+
+@kernel
+def advance_kernel(s, T_in, tau_in, has_elev, elev, dt_s, hw, up, qg, P):
+    """:func:`advance` on tuples: (state, applied thrust, event count, events (4 x (kind,
+    time, sink, pitch, airspeed, x)), the forces at the end (:func:`forces_kernel`))."""
+    T = min(max(T_in, 0.0), P[_P_TMAX])
+    events = np.zeros((4, 6))
+    n = 0
+    remaining = dt_s
+    for _ in range(4):  # at most a few contact changes in one step
+        if remaining <= 0.0:
+            break
+        if s[6]:
+            s, used, kind, sink, pitch, va, x = _ground_step(
+                s, T, tau_in, has_elev, elev, remaining, hw, up, qg, P
+            )
+        else:
+            s, used, kind, sink, pitch, va, x = _air_step(
+                s, T, tau_in, has_elev, elev, remaining, hw, up, qg, P
+            )
+        if kind != _NO_EVENT:
+            ev = events[n]
+            ev[0], ev[1], ev[2], ev[3], ev[4], ev[5] = (
+                kind,
+                dt_s - remaining + used,
+                sink,
+                pitch,
+                va,
+                x,
+            )
+            n += 1
+        remaining -= used
+    return s, T, n, events, forces_kernel(s, T_in, tau_in, has_elev, elev, hw, up, qg, P)
+
+
+# --- The typed edge --------------------------------------------------------------------------
 
 
 def _wind_of(env: Environment, wind: WindSample | None) -> WindSample:
@@ -254,6 +585,34 @@ def _wind_of(env: Environment, wind: WindSample | None) -> WindSample:
     if wind is not None:
         return wind
     return WindSample(env.headwind_mps) if env.headwind_mps else CALM
+
+
+def warm_up() -> None:
+    """Load the plant's compiled kernels and the airframe's now (see
+    :func:`~fw_offboard.airframe.warm_up_kernels`): every plant host calls it when built."""
+    warm_up_kernels()
+    af, env = Airframe(), Environment()
+    for state in (PlantState(), PlantState(alt_m=1.0, u_mps=5.0, on_ground=False)):
+        advance(state, PlantInputs(1.0, 0.0), af, env, 0.001)
+        forces(state, PlantInputs(1.0, 0.0), af, env)
+
+
+def _state_tuple(st: PlantState) -> tuple[float, float, float, float, float, float, bool]:
+    return (
+        float(st.x_m),
+        float(st.alt_m),
+        float(st.u_mps),
+        float(st.w_mps),
+        float(st.pitch_rad),
+        float(st.q_radps),
+        bool(st.on_ground),
+    )
+
+
+def _inputs(inp: PlantInputs) -> tuple[float, float, bool, float]:
+    elev = inp.elevator_rad
+    e = 0.0 if elev is None else float(elev)
+    return float(inp.thrust_n), float(inp.pitch_accel_radps2), elev is not None, e
 
 
 def forces(
@@ -269,39 +628,20 @@ def forces(
     alpha are those of the air-relative velocity.
     """
     wd = _wind_of(env, wind)
-    T = min(max(inp.thrust_n, 0.0), af.thrust_max_n)
-    th, q = state.pitch_rad, state.q_radps
-    if state.on_ground:
-        V = state.u_mps * math.cos(th) + state.w_mps * math.sin(th)
-        _acc, R, fric, lift, drag, tau, va, alpha = _ground_terms(
-            V, th, q, T, inp, af, env, V > 0.0, wd
-        )
-        return Forces(va, alpha, lift, drag, max(R, 0.0), fric, tau, 0.0, V)
-    v, a = _air_relative(state.u_mps, state.w_mps, th, wd)
-    lift, drag = lift_drag_n(v, a, af, env)
-    u, w = state.u_mps, state.w_mps
-    return Forces(
-        v,
-        a,
-        lift,
-        drag,
-        0.0,
-        0.0,
-        _tau(inp, v, a, q - wd.q_gust_radps, af, env),
-        u * math.sin(th) - w * math.cos(th),
-        u * math.cos(th) + w * math.sin(th),
+    s = _state_tuple(state)
+    T, tau, has_elev, elev = _inputs(inp)
+    f = forces_kernel(
+        s,
+        T,
+        tau,
+        has_elev,
+        elev,
+        float(wd.headwind_mps),
+        float(wd.updraft_mps),
+        float(wd.q_gust_radps),
+        plant_constants(af, env),
     )
-
-
-def _ground_N(y, T, af, env, wd) -> float:
-    _, V, th, _q = y
-    fz = _ground_aero(V, th, af, env, wd)[4]
-    return fz + T * math.sin(th) - af.mass_kg * env.g_mps2
-
-
-def _to_state(y_ground) -> PlantState:
-    x, V, th, q = y_ground
-    return PlantState(x, 0.0, V * math.cos(th), V * math.sin(th), th, q, True)
+    return Forces(*f)
 
 
 def advance(
@@ -322,107 +662,12 @@ def advance(
     order, and the thrust actually applied.
     """
     wd = _wind_of(env, wind)
-    T = min(max(inp.thrust_n, 0.0), af.thrust_max_n)
-    events: list[PlantEvent] = []
-    s, remaining = state, dt_s
-    for _ in range(4):  # at most a few contact changes in one step
-        if remaining <= 0.0:
-            break
-        step = _ground_step if s.on_ground else _air_step
-        s, used, event = step(s, T, inp, af, env, remaining, wd)
-        if event is not None:
-            events.append(
-                PlantEvent(
-                    event.kind,
-                    dt_s - remaining + used,
-                    event.sink_mps,
-                    event.pitch_rad,
-                    event.airspeed_mps,
-                    event.x_m,
-                )
-            )
-        remaining -= used
-    return StepResult(s, forces(s, inp, af, env, wd) if with_forces else None, tuple(events), T)
-
-
-def _air_step(s: PlantState, T, inp, af, env, dt, wd):
-    c = aero_constants(af, env)
-    y0 = (s.x_m, s.alt_m, s.u_mps, s.w_mps, s.pitch_rad, s.q_radps)
-    y1 = _rk4(_air_deriv, y0, dt, T, inp, af, env, c, wd)
-    if y1[1] >= -_CONTACT_TOL_M:
-        x, h, u, w, th, q = y1
-        return PlantState(x, h, u, w, th, q, False), dt, None
-    t = _bisect(lambda h: _rk4(_air_deriv, y0, h, T, inp, af, env, c, wd)[1] < 0.0, dt)
-    x, _h, u, w, th, q = _rk4(_air_deriv, y0, t, T, inp, af, env, c, wd)
-    st, ct = math.sin(th), math.cos(th)
-    sink = -(u * st - w * ct)
-    V = u * ct + w * st  # horizontal speed kept; the vertical speed is absorbed
-    v_air, _ = _air_relative(u, w, th, wd)
-    pitch_at_contact = th
-    if th < 0.0:  # nose gear first: the runway sets the pitch to zero
-        th, q = 0.0, max(q, 0.0)
-    landed = _to_state((x, max(V, 0.0), th, q))
-    return landed, t, PlantEvent("touchdown", t, sink, pitch_at_contact, v_air, x)
-
-
-def _ground_step(s: PlantState, T, inp, af, env, dt, wd):
-    th0 = s.pitch_rad
-    V0 = s.u_mps * math.cos(th0) + s.w_mps * math.sin(th0)
-    y0 = (s.x_m, V0, th0, s.q_radps)
-    mv = V0 > 0.0
-    tail = af.tail_strike_pitch_rad
-
-    def roll(h: float) -> tuple:  # the ground roll from y0 over h seconds
-        return _rk4(_ground_deriv, y0, h, T, inp, af, env, mv, wd)
-
-    if th0 > tail:  # touched down nose-high: the tail meets the runway with the mains
-        y = _clamp_tail(y0, tail)
-        return _to_state(y), 0.0, PlantEvent("tail_strike", 0.0, pitch_rad=th0, x_m=y[0])
-    if _ground_N(y0, T, af, env, wd) >= 0.0 and V0 > 0.0:  # airborne at once
-        return _airborne(y0, af, env), 0.0, _liftoff_event(y0, 0.0, af, env, wd)
-    y1 = roll(dt)
-    t_tail = None
-    if th0 < tail < y1[2]:  # the tail reaches the runway inside the step: cut the step there
-        t_tail = _bisect(lambda h: roll(h)[2] >= tail, dt)
-        dt = t_tail
-        y1 = roll(dt)
-    if _ground_N(y1, T, af, env, wd) >= 0.0 and y1[1] > 0.0:
-        t = _bisect(lambda h: _ground_N(roll(h), T, af, env, wd) >= 0.0, dt)
-        y = roll(t)
-        return _airborne(y, af, env), t, _liftoff_event(y, t, af, env, wd)
-    if V0 > 0.0 and y1[1] < 0.0:  # friction stops the roll; it never reverses it
-        t = _bisect(lambda h: roll(h)[1] <= 0.0, dt)
-        x, _V, th, q = roll(t)
-        stopped = _clamp_tail(_clamp_nose((x, 0.0, th, q)), tail)
-        return _to_state(stopped), t, PlantEvent("stopped", t, x_m=x, pitch_rad=th)
-    if t_tail is not None:
-        y = _clamp_tail(y1, tail)
-        v_air = _ground_aero(y[1], tail, af, env, wd)[0]
-        return _to_state(y), dt, PlantEvent("tail_strike", dt, 0.0, tail, v_air, y[0])
-    return _to_state(_clamp_tail(_clamp_nose(y1), tail)), dt, None
-
-
-def _clamp_nose(y):
-    x, V, th, q = y
-    if th < 0.0:
-        return (x, V, 0.0, max(q, 0.0))
-    return y
-
-
-def _clamp_tail(y, tail_rad: float):
-    """On the tail: pitch at the tail-strike angle, the runway's reaction stops the nose-up rate."""
-    x, V, th, q = y
-    if th >= tail_rad:
-        return (x, V, tail_rad, min(q, 0.0))
-    return y
-
-
-def _airborne(y, af, env) -> PlantState:
-    x, V, th, q = y
-    return PlantState(x, 0.0, V * math.cos(th), V * math.sin(th), th, q, False)
-
-
-def _liftoff_event(y, t: float, af, env: Environment, wd: WindSample) -> PlantEvent:
-    x, V, th, _q = y
-    va = _ground_aero(V, th, af, env, wd)[0] if wd.updraft_mps else V + wd.headwind_mps
-    return PlantEvent("liftoff", t, 0.0, th, va, x)
+    P = plant_constants(af, env)
+    hw, up, qg = float(wd.headwind_mps), float(wd.updraft_mps), float(wd.q_gust_radps)
+    s0 = _state_tuple(state)
+    T_in, tau, has_elev, elev = _inputs(inp)
+    s, T, n, ev, f = advance_kernel(s0, T_in, tau, has_elev, elev, float(dt_s), hw, up, qg, P)
+    new = PlantState(*s)
+    events = tuple(PlantEvent(EVENT_KINDS[int(e[0])], *(float(v) for v in e[1:])) for e in ev[:n])
+    # the end forces cost the kernel less than a second call would (``with_forces``: kept)
+    return StepResult(new, Forces(*f) if with_forces else None, events, T)

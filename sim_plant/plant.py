@@ -26,6 +26,7 @@ from sim_plant.dynamics import (
     WindSample,
     advance,
     forces,
+    warm_up,
 )
 from sim_plant.observe import plant_record
 from sim_plant.wind import WindField
@@ -69,6 +70,7 @@ class Plant:
     ) -> None:
         if not physics_dt_s > 0.0:
             raise ValueError(f"physics step must be > 0 s, got {physics_dt_s}")
+        warm_up()  # a real-time host must not load the kernels in its first step
         self.airframe = airframe
         self.environment = environment
         self.dt_s = physics_dt_s
