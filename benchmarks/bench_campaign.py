@@ -86,6 +86,11 @@ def main() -> int:
     ap.add_argument("--scaling", action="store_true", help="also N = 1, 100, 1000")
     args = ap.parse_args()
     print(f"dispersed demo missions, {args.workers} worker processes")
+    # not timed: a first run in a fresh checkout compiles the numba kernels (cached on disk)
+    t0 = time.perf_counter()
+    scalar(1)
+    warm = time.perf_counter() - t0
+    print(f"  warm-up (one mission, compiles the kernels if not cached): {warm:.1f} s")
     ref = scalar(args.sample)
     print(_line("scalar loop (1 core)", ref))
     with tempfile.TemporaryDirectory() as d:
