@@ -14,8 +14,6 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-import numpy as np
-
 from fw_offboard.airframe import (
     V_EPS_MPS,
     aero_constants,
@@ -548,7 +546,10 @@ def advance_kernel(s, T_in, tau_in, has_elev, elev, dt_s, hw, up, qg, P):
     """:func:`advance` on tuples: (state, applied thrust, event count, events (4 x (kind,
     time, sink, pitch, airspeed, x)), the forces at the end (:func:`forces_kernel`))."""
     T = min(max(T_in, 0.0), P[_P_TMAX])
-    events = np.zeros((4, 6))
+    # events as tuples, not an array: boxing an array calls back into Python (numba
+    # unpickles its dtype), where a pending SIGINT raised inside the call (a SystemError)
+    none = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    e0, e1, e2, e3 = none, none, none, none
     n = 0
     remaining = dt_s
     for _ in range(4):  # at most a few contact changes in one step
@@ -563,18 +564,18 @@ def advance_kernel(s, T_in, tau_in, has_elev, elev, dt_s, hw, up, qg, P):
                 s, T, tau_in, has_elev, elev, remaining, hw, up, qg, P
             )
         if kind != _NO_EVENT:
-            ev = events[n]
-            ev[0], ev[1], ev[2], ev[3], ev[4], ev[5] = (
-                kind,
-                dt_s - remaining + used,
-                sink,
-                pitch,
-                va,
-                x,
-            )
+            ev = (float(kind), dt_s - remaining + used, sink, pitch, va, x)
+            if n == 0:
+                e0 = ev
+            elif n == 1:
+                e1 = ev
+            elif n == 2:
+                e2 = ev
+            else:
+                e3 = ev
             n += 1
         remaining -= used
-    return s, T, n, events, forces_kernel(s, T_in, tau_in, has_elev, elev, hw, up, qg, P)
+    return s, T, n, (e0, e1, e2, e3), forces_kernel(s, T_in, tau_in, has_elev, elev, hw, up, qg, P)
 
 
 # --- The typed edge --------------------------------------------------------------------------
