@@ -11,26 +11,60 @@ and a title naming the scenario and the run.
 from __future__ import annotations
 
 import csv
+import multiprocessing
+import os
+import sys
+import threading
+from collections.abc import Callable
+from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from fw_offboard.plots.context import PlotContext, context_for, run_context
-from fw_offboard.plots.draw import contacts, times_s
+from fw_offboard.plots.draw import contacts, load_matplotlib, times_s
 from fw_offboard.plots.landing import draw_landing
 from fw_offboard.plots.timeseries import draw_series
 
 __all__ = ["PlotContext", "context_for", "plot_columns", "plot_run", "read_columns", "run_context"]
 
+#: A figure to draw: the function and its arguments; it returns the path it wrote.
+_Job = tuple[Callable[..., Path], tuple[Any, ...]]
+
 
 def read_columns(csv_path: Path) -> dict[str, np.ndarray]:
     """All numeric columns of a flight CSV as float arrays (empty cells as NaN; text
-    columns such as ``phase_name`` are left out)."""
+    columns such as ``phase_name`` are left out).
+
+    Parameters
+    ----------
+    csv_path
+        The CSV file (a header row, then one row per sample).
+    """
     with open(csv_path, newline="", encoding="utf-8") as fh:
-        reader = csv.reader(fh)
-        header = next(reader)
-        rows = list(reader)
+        lines = fh.read().splitlines()
+    header = next(csv.reader(lines[:1]), [])
+    first = next(csv.reader(lines[1:2]), None)
+    if first is not None and len(first) == len(header):
+        # numpy's C parser, on the columns the first row says are numbers; an empty cell
+        # or a text cell further down makes it give up and the cell-by-cell reading decide
+        numeric = [i for i, cell in enumerate(first) if _is_number(cell)]
+        try:
+            table = np.loadtxt(
+                lines[1:],
+                delimiter=",",
+                quotechar='"',
+                comments=None,
+                usecols=numeric,
+                dtype=float,
+                ndmin=2,
+            )
+        except ValueError:
+            pass
+        else:
+            return {header[i]: table[:, k] for k, i in enumerate(numeric)}
+    rows = list(csv.reader(lines[1:]))
     out: dict[str, np.ndarray] = {}
     for i, name in enumerate(header):
         try:
@@ -38,6 +72,15 @@ def read_columns(csv_path: Path) -> dict[str, np.ndarray]:
         except ValueError:
             continue
     return out
+
+
+def _is_number(cell: str) -> bool:
+    """The cell is a float or empty (an empty cell can be a column of numbers' NaN)."""
+    try:
+        float(cell or "nan")
+    except ValueError:
+        return False
+    return True
 
 
 def plot_columns(
@@ -70,17 +113,50 @@ def plot_columns(
     out_dir = Path(out_dir)
     ext = ctx.fmt
     states = out_dir / f"states.{ext}"
-    written = [draw_series(cols, ctx, title or ctx.title("States and control inputs"), states)]
+    jobs: list[_Job] = [
+        (draw_series, (cols, ctx, title or ctx.title("States and control inputs"), states))
+    ]
     t = times_s(cols)
     cs = contacts(cols)
     if cs.liftoff is not None:
         window = (0.0, float(t[cs.liftoff]) + 20.0)
-        written.append(
-            draw_series(cols, ctx, ctx.title("Take-off"), out_dir / f"takeoff.{ext}", window)
+        jobs.append(
+            (draw_series, (cols, ctx, ctx.title("Take-off"), out_dir / f"takeoff.{ext}", window))
         )
     if cs.touchdown is not None:
-        written.append(draw_landing(cols, ctx, cs.touchdown, out_dir / f"landing.{ext}"))
-    return written
+        jobs.append((draw_landing, (cols, ctx, cs.touchdown, out_dir / f"landing.{ext}")))
+    return _draw_all(jobs)
+
+
+def _draw_all(jobs: list[_Job]) -> list[Path]:
+    """Draw the figures, side by side in forked processes when that is safe and cheap.
+
+    A figure is about a second of single-threaded matplotlib; a forked child starts in
+    milliseconds with everything already imported (a spawned one would import matplotlib
+    again). Forking is done only on Linux, with more than one CPU, from a process with a
+    single thread (no lock another thread holds can be copied into the child). The first
+    figure is drawn here meanwhile; a child's exception is raised here.
+
+    Parameters
+    ----------
+    jobs
+        The figures, in the order of the paths returned.
+    """
+    parallel = (
+        len(jobs) > 1
+        and sys.platform.startswith("linux")
+        and len(os.sched_getaffinity(0)) > 1
+        and threading.active_count() == 1
+    )
+    if not parallel:
+        return [draw(*args) for draw, args in jobs]
+    load_matplotlib()  # once, here, for the children to inherit
+    (draw, args), rest = jobs[0], jobs[1:]
+    fork = multiprocessing.get_context("fork")
+    with ProcessPoolExecutor(len(rest), mp_context=fork) as pool:
+        futures = [pool.submit(d, *a) for d, a in rest]
+        first = draw(*args)
+        return [first, *(f.result() for f in futures)]
 
 
 def plot_run(out_dir: Path, **options: Any) -> list[Path]:

@@ -11,8 +11,8 @@ from typing import Any
 
 import numpy as np
 
-from fw_offboard.airframe import estimate_of, stall_alpha_rad, stall_speed_mps, truth_of
-from fw_offboard.config import Config
+from fw_offboard.airframe import estimate_of, stall_alphas, stall_speed_mps, truth_of
+from fw_offboard.config import Airframe, Config
 from fw_offboard.guidance import GlidePath, plan_glide_path
 from fw_offboard.records import Phase
 
@@ -93,7 +93,7 @@ def context_for(
     alpha = flare = None
     scenario = str(s.get("scenario") or "")
     if cfg is not None:
-        alpha = stall_alpha_rad(truth_of(cfg.airframe, cfg.truth))[1]
+        alpha = _stall_alpha_rad(truth_of(cfg.airframe, cfg.truth))
         flare = cfg.reference.flare_sink_mps
         if v_stall is None:
             v_stall = stall_speed_mps(estimate_of(cfg.airframe, cfg.estimate), cfg.environment)
@@ -108,6 +108,14 @@ def context_for(
         config=cfg,
         **options,
     )
+
+
+def _stall_alpha_rad(af: Airframe) -> float:
+    """The positive stall angle (`~fw_offboard.airframe.stall_alpha_rad`), from the Python
+    original of its compiled kernel: for one call, loading the compiled one from numba's
+    cache costs most of a second in a fresh process."""
+    stall = getattr(stall_alphas, "py_func", stall_alphas)  # no py_func: NUMBA_DISABLE_JIT
+    return float(stall(af.cl0, af.cl_alpha_per_rad, af.cl_max)[1])
 
 
 def config_from_parameters(params: dict[str, Any], scenario: str | None = None) -> Config:
@@ -145,11 +153,15 @@ def run_context(out_dir: Path, **options: Any) -> PlotContext:
 
 def ulog_config(path: Path, scenario: str | None = None) -> Config | None:
     """The config of a project ULog (its parameters; ``fw_scenario`` info), None if unreadable."""
-    from fw_offboard.logs.ulog_read import LogToolError, read_ulog
-
     try:
-        ulog = read_ulog(path, ["fw_unified_law"])
-    except LogToolError:
+        from pyulog import ULog
+    except ImportError:  # pragma: no cover - pyulog is a dependency
+        return None
+    try:
+        # the header only: the project's ULog writer puts the info and the initial
+        # parameters there, and the data section is nearly all of the file
+        ulog = ULog(str(path), parse_header_only=True)
+    except Exception:  # pyulog raises assorted errors on bad files
         return None
     name = scenario or ulog.msg_info_dict.get("fw_scenario")
     try:

@@ -1,5 +1,5 @@
-"""Drawing helpers the figures share: the phase strip, the air/ground shading with its
-legend, the lift-off and touchdown marks, and the atomic save."""
+"""Drawing helpers the figures share: the figure itself, the phase strip, the air/ground
+shading with its legend, the lift-off and touchdown marks, and the atomic save."""
 
 from __future__ import annotations
 
@@ -19,14 +19,32 @@ LIFTOFF_COLOUR = "#2a9d38"
 TOUCHDOWN_COLOUR = "#c0392b"
 
 
-def pyplot() -> Any:
-    """matplotlib.pyplot on the Agg backend (no display needed)."""
-    import matplotlib
+#: Resolution of the figures (dots per inch), used from the start so that saving does not
+#: lay the figure out again at another resolution.
+DPI = 110
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
 
-    return plt
+def load_matplotlib() -> None:
+    """Import what the figures use (the figure and the Agg canvas; not pyplot)."""
+    import matplotlib.backends.backend_agg  # noqa: F401
+    import matplotlib.figure  # noqa: F401
+
+
+def figure(width_in: float, height_in: float) -> Any:
+    """A figure on its own Agg canvas: no pyplot (cheaper to import, no global state, no
+    display needed), closed by being dropped.
+
+    Parameters
+    ----------
+    width_in, height_in
+        The figure's size in inches.
+    """
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(width_in, height_in), dpi=DPI)
+    FigureCanvasAgg(fig)
+    return fig
 
 
 def times_s(cols: dict[str, np.ndarray]) -> np.ndarray:
@@ -36,12 +54,16 @@ def times_s(cols: dict[str, np.ndarray]) -> np.ndarray:
 
 
 def spans(t: np.ndarray, flag: np.ndarray) -> Iterator[tuple[float, float, float]]:
-    """(start, end, value) runs of a piecewise-constant signal."""
-    start = 0
-    for i in range(1, len(t) + 1):
-        if i == len(t) or flag[i] != flag[start]:
-            yield float(t[start]), float(t[min(i, len(t) - 1)]), float(flag[start])
-            start = i
+    """(start, end, value) runs of a piecewise-constant signal; a run ends where the next
+    begins (the last at the last sample)."""
+    if not len(t):
+        return
+    flag = np.asarray(flag)
+    # NaN != NaN, as in a sample-by-sample comparison: each NaN sample is a run of its own
+    starts = [0, *(np.nonzero(flag[1:] != flag[:-1])[0] + 1).tolist()]
+    ends = [*starts[1:], len(t) - 1]
+    for a, b in zip(starts, ends, strict=True):
+        yield float(t[a]), float(t[b]), float(flag[a])
 
 
 def has(cols: dict[str, np.ndarray], key: str) -> bool:
@@ -171,10 +193,17 @@ def sink_rate_mps(cols: dict[str, np.ndarray]) -> np.ndarray:
 
 
 def save(fig: Any, path: Path, fmt: str) -> Path:
-    """Write the figure atomically (``<name>.part`` then renamed) and close it."""
-    plt = pyplot()
+    """Write the figure atomically (``<name>.part`` then renamed).
+
+    The default tick locators are first replaced by ones without the locations outside the
+    view (`fw_offboard.plots.ticks`). A PNG is compressed at zlib level 1: the same pixels,
+    a somewhat larger file, in less time than at the default level.
+    """
+    from fw_offboard.plots.ticks import ticks_in_view
+
+    ticks_in_view(fig)
     tmp = path.with_name(path.name + ".part")
-    fig.savefig(tmp, dpi=110, format=fmt)
-    plt.close(fig)
+    extra: dict[str, Any] = {"pil_kwargs": {"compress_level": 1}} if fmt == "png" else {}
+    fig.savefig(tmp, dpi=DPI, format=fmt, **extra)
     os.replace(tmp, path)
     return path

@@ -15,10 +15,10 @@ from fw_offboard.plots.context import SINK_LINE_MPS, PlotContext, planned_path
 from fw_offboard.plots.draw import (
     TOUCHDOWN_COLOUR,
     Contacts,
+    figure,
     has,
     mark_contacts,
     phase_strip,
-    pyplot,
     save,
     shade_ground,
     shading_legend,
@@ -77,14 +77,13 @@ def _profile(ax: Any, c: dict[str, np.ndarray], ctx: PlotContext, td: int, close
 
 def draw_landing(cols: dict[str, np.ndarray], ctx: PlotContext, td: int, path: Path) -> Path:
     """The landing page of a run whose landing touchdown is sample `td`."""
-    plt = pyplot()
     t_all = times_s(cols)
     t_td = float(t_all[td])
     sel = t_all >= t_td - ZOOM_BEFORE_S
     t = t_all[sel]
     c = {k: v[sel] for k, v in cols.items()}
     cs = Contacts(None, td - int(np.argmax(sel)))
-    fig = plt.figure(figsize=(10.0, 15.5))
+    fig = figure(10.0, 15.5)
     grid = fig.add_gridspec(
         8,
         2,

@@ -13,10 +13,10 @@ import numpy as np
 from fw_offboard.plots.context import PlotContext
 from fw_offboard.plots.draw import (
     contacts,
+    figure,
     has,
     mark_contacts,
     phase_strip,
-    pyplot,
     save,
     shade_ground,
     shading_legend,
@@ -69,7 +69,6 @@ def draw_series(
     cols: dict[str, np.ndarray], ctx: PlotContext, title: str, path: Path, window: Any = None
 ) -> Path:
     """One time-series figure of `cols`, optionally on a (t0, t1) window in seconds."""
-    plt = pyplot()
     t_all = times_s(cols)
     sel = np.ones_like(t_all, dtype=bool)
     if window is not None:
@@ -91,10 +90,10 @@ def draw_series(
     angular = {"pitch_rad", "pitch_d_rad", "alpha_rad", "q_radps", "q_d_radps"}
     angular.add("pitch_accel_radps2")
     ratios = [0.45] + [1.0] * len(panels)
-    fig, axes = plt.subplots(
+    fig = figure(9.0, 15.5)
+    axes = fig.subplots(
         len(panels) + 1,
         1,
-        figsize=(9.0, 15.5),
         sharex=True,
         gridspec_kw={"height_ratios": ratios, "hspace": 0.12},
     )
