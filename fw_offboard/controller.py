@@ -106,6 +106,22 @@ class UnifiedController:
         ref = cfg.reference
         self.v_stall_mps = stall_speed_mps(self.airframe, self.env)
         self.speeds = Speeds.of(ref, self.v_stall_mps)
+        s, P = self.speeds, Phase
+        #: Each phase's nominal speed target.
+        self._phase_speeds = {
+            P.TAXI: s.v1_mps,
+            P.ACCELERATION: s.vlof_mps,
+            P.ROTATION: s.vlof_mps,
+            P.CLIMB: s.v2_mps,
+            P.ALTITUDE_HOLD: s.v2_mps,
+            P.APPROACH: s.vref_mps,
+            P.FLARE: s.vtd_mps,
+            P.TOUCHDOWN: 0.0,
+            P.GROUND_ROLL: 0.0,
+            P.STOPPED: 0.0,
+            P.GO_AROUND: s.v2_mps,
+            P.REJECTED_TAKEOFF: 0.0,
+        }
         sc, ph = cfg.scenario, cfg.phases
         self.limits = PhaseLimits(
             v1_mps=self.speeds.v1_mps,
@@ -191,21 +207,7 @@ class UnifiedController:
     def _speed_target(self) -> tuple[float, float, float]:
         """(target, accel limit, decel limit) for the current phase."""
         ref, s, P = self.cfg.reference, self.speeds, Phase
-        targets = {
-            P.TAXI: s.v1_mps,
-            P.ACCELERATION: s.vlof_mps,
-            P.ROTATION: s.vlof_mps,
-            P.CLIMB: s.v2_mps,
-            P.ALTITUDE_HOLD: s.v2_mps,
-            P.APPROACH: s.vref_mps,
-            P.FLARE: s.vtd_mps,
-            P.TOUCHDOWN: 0.0,
-            P.GROUND_ROLL: 0.0,
-            P.STOPPED: 0.0,
-            P.GO_AROUND: s.v2_mps,
-            P.REJECTED_TAKEOFF: 0.0,
-        }
-        target = targets[self.phase]
+        target = self._phase_speeds[self.phase]
         if self.phase in (P.APPROACH, P.FLARE):  # the airframe's lift, not the model's
             target *= self.lift.speed_factor()
         ph = self.cfg.phases

@@ -9,7 +9,7 @@ Pure functions and one small filter, stepped with an explicit ``dt``.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 from fw_offboard.airframe import stall_alpha_rad, trim_alpha_rad
 from fw_offboard.config import Airframe, Environment, Phases
@@ -38,15 +38,24 @@ class DecisionFilter:
             return st
         a = min(dt_s / self.tau_s, 1.0) if dt_s > 0.0 else 0.0
 
-        def f(new: float, old: float) -> float:
-            return old + a * (new - old)
-
-        out = replace(
-            st,
-            alt_m=f(st.alt_m, prev.alt_m),
-            airspeed_mps=f(st.airspeed_mps, prev.airspeed_mps),
-            ground_speed_mps=f(st.ground_speed_mps, prev.ground_speed_mps),
-            climb_rate_mps=f(st.climb_rate_mps, prev.climb_rate_mps),
+        # built field by field: dataclasses.replace costs more than the rest of the step
+        out = VehicleState(
+            st.timestamp_us,
+            st.x_m,
+            prev.alt_m + a * (st.alt_m - prev.alt_m),
+            prev.ground_speed_mps + a * (st.ground_speed_mps - prev.ground_speed_mps),
+            prev.climb_rate_mps + a * (st.climb_rate_mps - prev.climb_rate_mps),
+            st.u_mps,
+            st.w_mps,
+            st.pitch_rad,
+            st.q_radps,
+            prev.airspeed_mps + a * (st.airspeed_mps - prev.airspeed_mps),
+            st.alpha_rad,
+            st.on_ground,
+            st.armed,
+            st.offboard,
+            st.px4_mode,
+            st.failsafe,
         )
         self._last = out
         return out

@@ -37,6 +37,8 @@ H20_M = 20.0 * FT_M
 H_PROFILE_MIN_M = 3.0 * FT_M
 #: Descending through this height is the "short_final" event.
 SHORT_FINAL_M = 5.0
+#: Steps of turbulence noise drawn at once (one generator call per block, not per step).
+NORMALS_BLOCK = 512
 
 
 def mean_headwind_mps(env: Environment, alt_m: float) -> float:
@@ -88,6 +90,8 @@ class WindField:
                 self.rng.standard_normal((1, 4)),
             )
         self._alt, self._speed = np.zeros(1), np.zeros(1)
+        self._z = np.empty((0, 4))  # standard normals drawn ahead, in blocks
+        self._z_next = 0
         self.gust_on = env.gust_vertical_mps != 0.0 or env.gust_horizontal_mps != 0.0
         self.gust_start_s = trigger_time_s("environment.gust_at", env.gust_at)
         self.gust_event = env.gust_at if self.gust_start_s is None and env.gust_at else ""
@@ -114,10 +118,7 @@ class WindField:
         q_g = 0.0
         if self.turbulence is not None:
             self._alt[0], self._speed[0] = alt_m, airspeed_mps
-            ug, wg, qg = self.turbulence.step(
-                self._alt, self._speed, dt_s, self.rng.standard_normal((1, 4))
-            )
-            u_g, w_g, q_g = float(ug[0]), float(wg[0]), float(qg[0])
+            u_g, w_g, q_g = self.turbulence.step_one(self._alt, self._speed, dt_s, self._normals())
             head -= u_g  # u_g: air moving along +x (body x ~ horizontal here), i.e. a tailwind
             up -= w_g
         if self.gust_on:
@@ -128,6 +129,15 @@ class WindField:
                 up += g * env.gust_vertical_mps
         self._last_alt_m = alt_m
         return WindSample(head, up, q_g)
+
+    def _normals(self) -> np.ndarray:
+        """The next step's four standard normals, a (1, 4) view of a block drawn ahead
+        (the generator fills its output in order, so the stream is the one-by-one draw's)."""
+        i = self._z_next
+        if i >= self._z.shape[0]:
+            self._z, i = self.rng.standard_normal((NORMALS_BLOCK, 4)), 0
+        self._z_next = i + 1
+        return self._z[i : i + 1]
 
     def _arm_gust(self, t_s: float, alt_m: float, on_ground: bool, airspeed_mps: float) -> None:
         if self.gust_start_s is not None or not self.gust_event:

@@ -129,3 +129,23 @@ def test_a_plant_in_calm_air_has_no_wind_model():
     assert Plant.for_config(load_config(), 0.02).wind is None
     windy = load_config(sets=["environment.turbulence=dryden", "environment.w20_mps=1"])
     assert Plant.for_config(windy, 0.02).wind is not None
+
+
+def test_the_wind_fields_turbulence_is_the_one_draw_per_step_stream():
+    # the field draws its normals ahead in blocks: across a block boundary the gusts must be
+    # those of a Dryden fed four fresh normals per step from the same seed
+    from fw_offboard.airframe import truth_of
+    from sim_plant.wind import NORMALS_BLOCK, WindField
+
+    cfg = load_config(sets=["environment.turbulence=dryden", "environment.w20_mps=2"])
+    af = truth_of(cfg.airframe, cfg.truth)
+    field = WindField(cfg, af)
+    rng = np.random.default_rng(cfg.environment.seed)
+    ref = Dryden(2.0, af.span_m, np.array([0.0]), np.array([0.0]), rng.standard_normal((1, 4)))
+    steps = NORMALS_BLOCK + 40
+    for i in range(steps):
+        alt, speed = 0.01 * i, 0.02 * i
+        got = field.sample(0.01 * i, alt, alt == 0.0, speed, 0.01)
+        ug, wg, qg = ref.step(np.array([alt]), np.array([speed]), 0.01, rng.standard_normal((1, 4)))
+        assert (got.updraft_mps, got.q_gust_radps) == (-float(wg[0]), float(qg[0]))
+        assert got.headwind_mps == mean_headwind_mps(cfg.environment, alt) - float(ug[0])
