@@ -4,14 +4,38 @@ Kernels are plain Python functions of floats and numpy arrays, compiled with
 ``numba.njit(cache=True)``: the single flight calls them for one aircraft and a batch calls
 them in a loop over aircraft, so both run the same code. Set ``NUMBA_DISABLE_JIT=1`` (numba's
 own switch) to run them as Python, e.g. in a debugger.
+
+Start-up: numba's first kernel call loads its registries, and one of them
+(``numba.np.arraymath``) imports scipy.linalg only to learn whether ``np.dot`` and
+``np.linalg`` may be used inside kernels. Where scipy is installed that import takes about
+0.8 s of every process's start. No kernel here uses either, so importing this module loads
+that registry with the probe failing fast (numba then leaves those two out of nopython mode
+for the process). Set ``FW_OFFBOARD_NUMBA_BLAS=1`` to keep numba's probe, e.g. when your own
+kernels in the same process need ``np.dot``; nothing changes where scipy.linalg is already imported.
 """
 
 from __future__ import annotations
 
+import os
+import sys
 from collections.abc import Callable
 from typing import Any, TypeVar, cast
 
 import numba
+
+
+def _load_registries_without_blas_probe() -> None:
+    if os.environ.get("FW_OFFBOARD_NUMBA_BLAS") == "1" or "scipy.linalg" in sys.modules:
+        return
+    # "import scipy.linalg..." fails at once while this entry is None
+    sys.modules["scipy.linalg"] = None  # type: ignore[assignment]
+    try:
+        import numba.np.arraymath  # noqa: F401  # its module-level BLAS probe runs here
+    finally:
+        del sys.modules["scipy.linalg"]
+
+
+_load_registries_without_blas_probe()
 
 F = TypeVar("F", bound=Callable[..., Any])
 
