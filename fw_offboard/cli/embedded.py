@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from contextlib import ExitStack
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -91,6 +92,7 @@ def fly_embedded(cfg: Config, out: Path, plots: bool) -> tuple[RunSummary, str |
     from fw_offboard.links.faults import with_faults
     from fw_offboard.logs.atomic import LogWriteError
     from fw_offboard.logs.flight_log import FlightLogWriter
+    from fw_offboard.plots.worker import FigureWorker
     from fw_offboard.runner import run
 
     degraded: str | None = None
@@ -101,23 +103,24 @@ def fly_embedded(cfg: Config, out: Path, plots: bool) -> tuple[RunSummary, str |
     except LogWriteError as exc:
         log, degraded = None, str(exc)
         print(f"fw-offboard: warning: logging degraded: {exc}; flying on", file=sys.stderr)
-    bar = ProgressBar()
-    try:
-        result = run(cfg, with_faults(EmbeddedLink(cfg), cfg), log, progress=bar)
-    except BaseException:
+    with ExitStack() as stack:
+        # forked before the flight, so matplotlib loads on another core while it flies
+        figures = stack.enter_context(FigureWorker()) if plots and log is not None else None
+        bar = ProgressBar()
+        try:
+            result = run(cfg, with_faults(EmbeddedLink(cfg), cfg), log, progress=bar)
+        except BaseException:
+            if log is not None:
+                log.abort("run failed")
+            raise
+        finally:
+            bar.close()
         if log is not None:
-            log.abort("run failed")
-        raise
-    finally:
-        bar.close()
-    if log is not None:
-        if log.degraded:
-            degraded = log.degraded_reason
-        log.finish(result.summary)
-    if plots and degraded is None:
-        from fw_offboard.plots import plot_run
-
-        plot_run(out)
+            if log.degraded:
+                degraded = log.degraded_reason
+            log.finish(result.summary)
+        if figures is not None and degraded is None:
+            figures.plot_run(out)
     return result.summary, degraded
 
 

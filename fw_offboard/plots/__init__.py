@@ -12,9 +12,6 @@ from __future__ import annotations
 
 import csv
 import multiprocessing
-import os
-import sys
-import threading
 from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
@@ -23,7 +20,7 @@ from typing import Any
 import numpy as np
 
 from fw_offboard.plots.context import PlotContext, context_for, run_context
-from fw_offboard.plots.draw import contacts, load_matplotlib, times_s
+from fw_offboard.plots.draw import can_fork, contacts, load_matplotlib, times_s
 from fw_offboard.plots.landing import draw_landing
 from fw_offboard.plots.timeseries import draw_series
 
@@ -142,13 +139,7 @@ def _draw_all(jobs: list[_Job]) -> list[Path]:
     jobs
         The figures, in the order of the paths returned.
     """
-    parallel = (
-        len(jobs) > 1
-        and sys.platform.startswith("linux")
-        and len(os.sched_getaffinity(0)) > 1
-        and threading.active_count() == 1
-    )
-    if not parallel:
+    if len(jobs) < 2 or not can_fork():
         return [draw(*args) for draw, args in jobs]
     load_matplotlib()  # once, here, for the children to inherit
     (draw, args), rest = jobs[0], jobs[1:]

@@ -4,6 +4,8 @@ shading with its legend, the lift-off and touchdown marks, and the atomic save."
 from __future__ import annotations
 
 import os
+import sys
+import threading
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -45,6 +47,16 @@ def figure(width_in: float, height_in: float) -> Any:
     fig = Figure(figsize=(width_in, height_in), dpi=DPI)
     FigureCanvasAgg(fig)
     return fig
+
+
+def can_fork() -> bool:
+    """Whether figures may be drawn in processes forked from this one now: on Linux, with
+    more than one CPU, and no other thread (whose locks a child would inherit held)."""
+    return (
+        sys.platform.startswith("linux")
+        and len(os.sched_getaffinity(0)) > 1
+        and threading.active_count() == 1
+    )
 
 
 def times_s(cols: dict[str, np.ndarray]) -> np.ndarray:

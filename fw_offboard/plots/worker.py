@@ -1,0 +1,116 @@
+"""A process that loads matplotlib while the run flies, then draws the run's figures.
+
+``demo`` and ``sim`` know before the flight that they will draw its figures. Importing
+matplotlib and its fonts takes most of a second; in a process forked before the flight it
+happens on another core while this one flies, and the figures are drawn there afterwards
+(:func:`~fw_offboard.plots.plot_run`, which forks again for its second and third figure).
+Forking is done only where :func:`~fw_offboard.plots.plot_run` would fork
+(:func:`~fw_offboard.plots.draw.can_fork`: Linux, more than one CPU, a single-threaded
+caller); elsewhere the figures are drawn here, as before.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import multiprocessing
+import signal
+from multiprocessing.connection import Connection
+from pathlib import Path
+from types import TracebackType
+from typing import Any
+
+from fw_offboard.plots.draw import can_fork
+
+
+def _serve(conn: Connection) -> None:
+    """The worker: load matplotlib, then draw the figures of the one folder it is sent."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the flying process's to handle
+    from fw_offboard.plots import plot_run
+    from fw_offboard.plots.draw import load_matplotlib
+
+    load_matplotlib()
+    try:
+        job = conn.recv()
+    except EOFError:  # the flight ended without figures
+        return
+    if job is None:
+        return
+    out_dir, options = job
+    try:
+        conn.send(("ok", plot_run(Path(out_dir), **options)))
+    except BaseException as exc:  # the caller raises it
+        conn.send(("error", exc))
+
+
+class FigureWorker:
+    """Figures drawn by a process started now (matplotlib loads during the flight).
+
+    Use as a context manager around the flight; :meth:`plot_run` draws the figures once the
+    run's folder is complete. Without forking (see :func:`can_fork`) it draws in this
+    process.
+    """
+
+    def __init__(self) -> None:
+        self._conn: Connection | None = None
+        self._proc: Any = None
+        if can_fork():
+            ctx = multiprocessing.get_context("fork")
+            parent, child = ctx.Pipe()
+            # not a daemon: it forks the second and third figure; it ends when the pipe closes
+            self._proc = ctx.Process(target=_serve, args=(child,))
+            self._proc.start()
+            child.close()
+            self._conn = parent
+
+    def plot_run(self, out_dir: Path, **options: Any) -> list[Path]:
+        """Draw the figures of the run in ``out_dir`` (as :func:`~fw_offboard.plots.plot_run`).
+
+        Parameters
+        ----------
+        out_dir
+            The run's folder, with its logs closed.
+        **options
+            ``degrees`` and ``fmt``.
+        """
+        conn = self._conn
+        if conn is None:
+            from fw_offboard.plots import plot_run
+
+            return plot_run(out_dir, **options)
+        self._conn = None
+        try:
+            conn.send((str(out_dir), options))
+            status, value = conn.recv()
+        except (EOFError, OSError) as exc:
+            raise RuntimeError(f"the figure process ended before drawing ({exc})") from exc
+        finally:
+            conn.close()
+            self._proc.join()
+        if status == "error":
+            raise value
+        return list(value)
+
+    def close(self) -> None:
+        """End the worker if it was not used (idempotent)."""
+        if self._conn is not None:
+            with contextlib.suppress(OSError):
+                self._conn.send(None)
+            self._conn.close()
+            self._conn = None
+        if self._proc is not None:
+            self._proc.join(timeout=5.0)
+            if self._proc.is_alive():
+                self._proc.kill()
+                self._proc.join()
+            self._proc = None
+
+    def __enter__(self) -> FigureWorker:
+        return self
+
+    def __exit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None:
+        self.close()

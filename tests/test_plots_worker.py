@@ -1,0 +1,56 @@
+"""The figure process that loads matplotlib during the flight (fw_offboard.plots.worker)."""
+
+from __future__ import annotations
+
+import shutil
+from pathlib import Path
+
+import pytest
+
+from fw_offboard.config import as_parameters, load_config
+from fw_offboard.links.embedded import EmbeddedLink
+from fw_offboard.logs.flight_log import FlightLogWriter
+from fw_offboard.plots.worker import FigureWorker, can_fork
+from fw_offboard.runner import run
+
+
+@pytest.fixture(scope="module")
+def landing_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    cfg = load_config(sets=["scenario.name=landing", "scenario.landing_alt_m=4"])
+    out = tmp_path_factory.mktemp("landing")
+    log = FlightLogWriter(out, side="embedded", parameters=as_parameters(cfg), fsync=False)
+    result = run(cfg, EmbeddedLink(cfg), log)
+    log.finish(result.summary)
+    return out
+
+
+def test_the_worker_draws_the_figures_plot_run_draws(landing_run: Path, tmp_path: Path) -> None:
+    from fw_offboard.plots import plot_run
+
+    here = tmp_path / "here"
+    shutil.copytree(landing_run, here)
+    expected = [p.name for p in plot_run(here)]
+    there = tmp_path / "there"
+    shutil.copytree(landing_run, there)
+    with FigureWorker() as figures:
+        paths = figures.plot_run(there)
+    assert [p.name for p in paths] == expected == ["states.png", "landing.png"]
+    for name in expected:  # the same figures, drawn by the same code
+        assert (there / name).stat().st_size > 10_000
+    assert not list(there.glob("*.part"))
+
+
+def test_a_failure_in_the_worker_is_raised_in_the_caller(tmp_path: Path) -> None:
+    with FigureWorker() as figures, pytest.raises(FileNotFoundError, match="flight.csv"):
+        figures.plot_run(tmp_path)  # no flight.csv there
+
+
+def test_an_unused_worker_ends_with_the_block() -> None:
+    worker = FigureWorker()
+    proc = worker._proc
+    with worker:
+        pass
+    if can_fork():
+        assert proc is not None and not proc.is_alive() and proc.exitcode == 0
+    else:
+        assert proc is None
