@@ -88,7 +88,8 @@ def elevator_pitch_accel(
 
 
 def warm_up_kernels() -> None:
-    """Load the compiled kernels now (numba's first call in a process takes about 0.8 s).
+    """Load the compiled kernels now (numba's first call in a process loads its registries
+    and the cached kernels: about 0.3 s here, see ``fw_offboard/jit.py``).
 
     Real-time loops (``fly``, ``fw-sim``, ``fw-hil``) call it before they start, so the
     first control step or physics step is not the one that stalls.
