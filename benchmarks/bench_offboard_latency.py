@@ -10,7 +10,9 @@ OFFBOARD and flies the take-off with the one runner for --duration autopilot sec
 - latency: wall time from decoding the telemetry message that completed a state to having
   written the SET_ATTITUDE_TARGET computed from it (p50 / p99 / max, ms).
 
-    python benchmarks/bench_offboard_latency.py [--rates 50 100 200 400] [--duration 8]
+    python benchmarks/bench_offboard_latency.py [--rates 50 100 200 400] [--duration 8] [--pin]
+
+``--pin`` puts the peer on a CPU of its own (see :func:`pin_apart`).
 """
 
 from __future__ import annotations
@@ -28,6 +30,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from fw_offboard.airframe import warm_up_kernels  # noqa: E402
 from fw_offboard.config import load_config  # noqa: E402
 from fw_offboard.links import LinkLost  # noqa: E402
 from fw_offboard.links.mavlink import LatencyRecorder, LinkOptions, MavlinkLink  # noqa: E402
@@ -103,9 +106,29 @@ def start_peer(
     return subprocess.Popen(cmd, cwd=ROOT, env=env, stdout=subprocess.DEVNULL), "fake"
 
 
-def bench_one(kind: str, rate_hz: float, speed: float, duration_s: float) -> BenchRow:
+def pin_apart(peer_pid: int) -> str:
+    """The peer on the last CPU, this process on the others (``--pin``); what was done.
+
+    On a machine with few cores both processes otherwise share them, and the scheduler may
+    run the peer's reply to a setpoint inside this process's ``sendto`` (wake-up
+    preemption), so the peer's own computing time is counted as this loop's latency.
+    """
+    cpus = sorted(os.sched_getaffinity(0))
+    if len(cpus) < 2:
+        return "one CPU: not pinned"
+    os.sched_setaffinity(peer_pid, {cpus[-1]})
+    os.sched_setaffinity(0, set(cpus[:-1]))
+    return f"peer on CPU {cpus[-1]}, loop on {cpus[:-1]}"
+
+
+def bench_one(
+    kind: str, rate_hz: float, speed: float, duration_s: float, pin: bool = False
+) -> BenchRow:
     port = free_udp_port()
     peer, name = start_peer(kind, port, speed, min(0.005, 0.5 / rate_hz))
+    cpus = os.sched_getaffinity(0)
+    if pin:
+        print(f"  {pin_apart(peer.pid)}", file=sys.stderr)
     try:
         cfg = load_config(sets=["scenario.name=takeoff"])
         cfg = replace(
@@ -113,6 +136,7 @@ def bench_one(kind: str, rate_hz: float, speed: float, duration_s: float) -> Ben
             scenario=replace(cfg.scenario, max_time_s=duration_s),
             setpoint=replace(cfg.setpoint, rate_hz=rate_hz),
         )
+        warm_up_kernels()  # as fw-offboard fly does before it opens the link
         link = MavlinkLink(cfg, f"udpin:127.0.0.1:{port}", options=LinkOptions())
         try:
             link.connect()
@@ -149,6 +173,7 @@ def bench_one(kind: str, rate_hz: float, speed: float, duration_s: float) -> Ben
         finally:
             link.close()
     finally:
+        os.sched_setaffinity(0, cpus)
         peer.kill()
         peer.wait(timeout=5)
 
@@ -159,9 +184,13 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--duration", type=float, default=8.0, help="autopilot seconds per rate")
     ap.add_argument("--speed", type=float, default=1.0, help="peer speed factor")
     ap.add_argument("--peer", choices=("auto", "fw-sim", "fake"), default="auto")
+    ap.add_argument(
+        "--pin", action="store_true", help="the peer on its own CPU, apart from this loop (Linux)"
+    )
     a = ap.parse_args(argv)
-    rows = [bench_one(a.peer, r, a.speed, a.duration) for r in a.rates]
-    print(f"offboard loop on loopback, peer speed {a.speed:g}x, {a.duration:g} s per rate")
+    rows = [bench_one(a.peer, r, a.speed, a.duration, a.pin) for r in a.rates]
+    pinned = ", peer pinned apart" if a.pin else ""
+    print(f"offboard loop on loopback, peer speed {a.speed:g}x, {a.duration:g} s per rate{pinned}")
     print(
         f"{'peer':<7} {'nominal':>8} {'measured':>9} {'per wall':>9} {'sustained':>9} "
         f"{'p50 ms':>7} {'p99 ms':>7} {'max ms':>7} {'n':>6}  note"

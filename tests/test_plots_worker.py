@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import shutil
+import signal
 from pathlib import Path
 
 import pytest
@@ -54,3 +55,43 @@ def test_an_unused_worker_ends_with_the_block() -> None:
         assert proc is not None and not proc.is_alive() and proc.exitcode == 0
     else:
         assert proc is None
+
+
+#: Run in a fresh process: the test process may have other threads alive, and then the
+#: worker (rightly) does not fork.
+_INTERRUPT_SCRIPT = """
+import sys
+from pathlib import Path
+from fw_offboard.plots.worker import FigureWorker
+worker = FigureWorker()
+if worker._conn is None:
+    print("no-fork"); sys.exit(0)
+proc = worker._proc
+def interrupted():
+    raise KeyboardInterrupt
+worker._conn.recv = interrupted  # Ctrl-C while waiting for the figures
+try:
+    with worker:
+        worker.plot_run(Path(sys.argv[1]))
+except KeyboardInterrupt:
+    print("interrupted", "alive" if proc.is_alive() else proc.exitcode)
+"""
+
+
+def test_an_interrupt_while_waiting_ends_the_worker(landing_run: Path, tmp_path: Path) -> None:
+    import subprocess
+    import sys
+
+    out = tmp_path / "run"
+    shutil.copytree(landing_run, out)
+    done = subprocess.run(
+        [sys.executable, "-c", _INTERRUPT_SCRIPT, str(out)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        check=True,
+    )
+    if done.stdout.strip() == "no-fork":
+        pytest.skip("figures are drawn in-process on this machine (no fork)")
+    # ended by the caller (SIGTERM), not left to draw figures nobody will wait for
+    assert done.stdout.strip() == f"interrupted {-signal.SIGTERM}"

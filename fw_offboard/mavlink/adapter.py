@@ -16,7 +16,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from pymavlink import mavutil
 from pymavlink.dialects.v20 import common as _mav
 
 #: MAVLink enums the project uses, re-exported by value so pymavlink stays in here.
@@ -390,6 +389,8 @@ class Transport:
             device = parts[1]
             if len(parts) > 2:
                 baud = int(parts[2])
+        from pymavlink import mavutil  # ~0.1 s to import: only where a connection is opened
+
         try:
             self._conn = mavutil.mavlink_connection(
                 device, baud=baud, source_system=255, autoreconnect=True

@@ -78,14 +78,19 @@ class FigureWorker:
 
             return plot_run(out_dir, **options)
         self._conn = None
+        proc = self._proc
         try:
             conn.send((str(out_dir), options))
             status, value = conn.recv()
-        except (EOFError, OSError) as exc:
-            raise RuntimeError(f"the figure process ended before drawing ({exc})") from exc
+        except BaseException as exc:
+            proc.terminate()  # e.g. Ctrl-C here: do not wait for the figures
+            if isinstance(exc, (EOFError, OSError)):
+                raise RuntimeError(f"the figure process ended before drawing ({exc})") from exc
+            raise
         finally:
             conn.close()
-            self._proc.join()
+            proc.join()
+            self._proc = None
         if status == "error":
             raise value
         return list(value)
