@@ -60,9 +60,13 @@ def test_an_unused_worker_ends_with_the_block() -> None:
 #: Run in a fresh process: the test process may have other threads alive, and then the
 #: worker (rightly) does not fork.
 _INTERRUPT_SCRIPT = """
+import signal
 import sys
 from pathlib import Path
 from fw_offboard.plots.worker import FigureWorker
+def as_interrupt(signum, frame):
+    raise KeyboardInterrupt
+signal.signal(signal.SIGTERM, as_interrupt)  # as the CLI does; the worker must not inherit it
 worker = FigureWorker()
 if worker._conn is None:
     print("no-fork"); sys.exit(0)
@@ -93,5 +97,5 @@ def test_an_interrupt_while_waiting_ends_the_worker(landing_run: Path, tmp_path:
     )
     if done.stdout.strip() == "no-fork":
         pytest.skip("figures are drawn in-process on this machine (no fork)")
-    # ended by the caller (SIGTERM), not left to draw figures nobody will wait for
-    assert done.stdout.strip() == f"interrupted {-signal.SIGTERM}"
+    # ended by the caller (SIGKILL), not left to draw figures nobody will wait for
+    assert done.stdout.strip() == f"interrupted {-signal.SIGKILL}"

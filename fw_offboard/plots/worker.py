@@ -15,6 +15,7 @@ import contextlib
 import multiprocessing
 import signal
 from multiprocessing.connection import Connection
+from multiprocessing.process import BaseProcess
 from pathlib import Path
 from types import TracebackType
 from typing import Any
@@ -25,6 +26,8 @@ from fw_offboard.plots.draw import can_fork
 def _serve(conn: Connection) -> None:
     """The worker: load matplotlib, then draw the figures of the one folder it is sent."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the flying process's to handle
+    # and SIGTERM ends it (the CLI's handler, inherited, would turn it into an exception)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
     from fw_offboard.plots import plot_run
     from fw_offboard.plots.draw import load_matplotlib
 
@@ -52,7 +55,7 @@ class FigureWorker:
 
     def __init__(self) -> None:
         self._conn: Connection | None = None
-        self._proc: Any = None
+        self._proc: BaseProcess | None = None
         if can_fork():
             ctx = multiprocessing.get_context("fork")
             parent, child = ctx.Pipe()
@@ -79,11 +82,14 @@ class FigureWorker:
             return plot_run(out_dir, **options)
         self._conn = None
         proc = self._proc
+        assert proc is not None
         try:
             conn.send((str(out_dir), options))
             status, value = conn.recv()
         except BaseException as exc:
-            proc.terminate()  # e.g. Ctrl-C here: do not wait for the figures
+            # e.g. Ctrl-C here: do not wait for the figures (SIGKILL: a SIGTERM that arrives
+            # before the child has reset the handler it inherited would be lost)
+            proc.kill()
             if isinstance(exc, (EOFError, OSError)):
                 raise RuntimeError(f"the figure process ended before drawing ({exc})") from exc
             raise
