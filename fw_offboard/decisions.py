@@ -40,22 +40,23 @@ class DecisionFilter:
 
         # built field by field: dataclasses.replace costs more than the rest of the step
         out = VehicleState(
-            st.timestamp_us,
-            st.x_m,
-            prev.alt_m + a * (st.alt_m - prev.alt_m),
-            prev.ground_speed_mps + a * (st.ground_speed_mps - prev.ground_speed_mps),
-            prev.climb_rate_mps + a * (st.climb_rate_mps - prev.climb_rate_mps),
-            st.u_mps,
-            st.w_mps,
-            st.pitch_rad,
-            st.q_radps,
-            prev.airspeed_mps + a * (st.airspeed_mps - prev.airspeed_mps),
-            st.alpha_rad,
-            st.on_ground,
-            st.armed,
-            st.offboard,
-            st.px4_mode,
-            st.failsafe,
+            timestamp_us=st.timestamp_us,
+            x_m=st.x_m,
+            alt_m=prev.alt_m + a * (st.alt_m - prev.alt_m),
+            ground_speed_mps=prev.ground_speed_mps
+            + a * (st.ground_speed_mps - prev.ground_speed_mps),
+            climb_rate_mps=prev.climb_rate_mps + a * (st.climb_rate_mps - prev.climb_rate_mps),
+            u_mps=st.u_mps,
+            w_mps=st.w_mps,
+            pitch_rad=st.pitch_rad,
+            q_radps=st.q_radps,
+            airspeed_mps=prev.airspeed_mps + a * (st.airspeed_mps - prev.airspeed_mps),
+            alpha_rad=st.alpha_rad,
+            on_ground=st.on_ground,
+            armed=st.armed,
+            offboard=st.offboard,
+            px4_mode=st.px4_mode,
+            failsafe=st.failsafe,
         )
         self._last = out
         return out

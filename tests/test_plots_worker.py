@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import shutil
 import signal
+from contextlib import closing
 from pathlib import Path
 
 import pytest
@@ -33,7 +34,7 @@ def test_the_worker_draws_the_figures_plot_run_draws(landing_run: Path, tmp_path
     expected = [p.name for p in plot_run(here)]
     there = tmp_path / "there"
     shutil.copytree(landing_run, there)
-    with FigureWorker() as figures:
+    with closing(FigureWorker()) as figures:
         paths = figures.plot_run(there)
     assert [p.name for p in paths] == expected == ["states.png", "landing.png"]
     for name in expected:  # the same figures, drawn by the same code
@@ -42,14 +43,14 @@ def test_the_worker_draws_the_figures_plot_run_draws(landing_run: Path, tmp_path
 
 
 def test_a_failure_in_the_worker_is_raised_in_the_caller(tmp_path: Path) -> None:
-    with FigureWorker() as figures, pytest.raises(FileNotFoundError, match="flight.csv"):
+    with closing(FigureWorker()) as figures, pytest.raises(FileNotFoundError, match="flight.csv"):
         figures.plot_run(tmp_path)  # no flight.csv there
 
 
 def test_an_unused_worker_ends_with_the_block() -> None:
     worker = FigureWorker()
     proc = worker._proc
-    with worker:
+    with closing(worker):
         pass
     if can_fork():
         assert proc is not None and not proc.is_alive() and proc.exitcode == 0
@@ -62,6 +63,7 @@ def test_an_unused_worker_ends_with_the_block() -> None:
 _INTERRUPT_SCRIPT = """
 import signal
 import sys
+from contextlib import closing
 from pathlib import Path
 from fw_offboard.plots.worker import FigureWorker
 def as_interrupt(signum, frame):
@@ -75,7 +77,7 @@ def interrupted():
     raise KeyboardInterrupt
 worker._conn.recv = interrupted  # Ctrl-C while waiting for the figures
 try:
-    with worker:
+    with closing(worker):
         worker.plot_run(Path(sys.argv[1]))
 except KeyboardInterrupt:
     print("interrupted", "alive" if proc.is_alive() else proc.exitcode)

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import argparse
 import sys
-from contextlib import ExitStack
+from contextlib import ExitStack, closing
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -105,7 +105,9 @@ def fly_embedded(cfg: Config, out: Path, plots: bool) -> tuple[RunSummary, str |
         print(f"fw-offboard: warning: logging degraded: {exc}; flying on", file=sys.stderr)
     with ExitStack() as stack:
         # forked before the flight, so matplotlib loads on another core while it flies
-        figures = stack.enter_context(FigureWorker()) if plots and log is not None else None
+        figures = (
+            stack.enter_context(closing(FigureWorker())) if plots and log is not None else None
+        )
         bar = ProgressBar()
         try:
             result = run(cfg, with_faults(EmbeddedLink(cfg), cfg), log, progress=bar)

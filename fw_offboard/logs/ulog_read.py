@@ -24,7 +24,7 @@ def plain(value: Any) -> Any:
     return value.item() if hasattr(value, "item") else value
 
 
-def read_ulog(path: Path, topics: Sequence[str] | None = None) -> Any:
+def read_ulog(path: Path, topics: Sequence[str] | None = None, *, header_only: bool = False) -> Any:
     """A ULog read with pyulog (``pyulog.ULog``), keeping only `topics` if given.
 
     Parameters
@@ -33,6 +33,9 @@ def read_ulog(path: Path, topics: Sequence[str] | None = None) -> Any:
         A ULog file (the project's or PX4's, ``.part`` included).
     topics
         Topic names to read (default: all).
+    header_only
+        Read the definitions section only (info, initial parameters, formats): the data
+        section, nearly all of the file, is skipped.
 
     Raises
     ------
@@ -44,7 +47,7 @@ def read_ulog(path: Path, topics: Sequence[str] | None = None) -> Any:
     except ImportError:  # pragma: no cover - pyulog is installed with the test extras
         raise LogToolError("reading ULog files needs pyulog (pip install pyulog)") from None
     try:
-        return ULog(str(path), list(topics) if topics else None)
+        return ULog(str(path), list(topics) if topics else None, parse_header_only=header_only)
     except Exception as exc:  # pyulog raises assorted errors on bad files
         raise LogToolError(f"{path}: not a readable ULog ({exc})") from None
 

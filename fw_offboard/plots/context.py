@@ -153,15 +153,13 @@ def run_context(out_dir: Path, **options: Any) -> PlotContext:
 
 def ulog_config(path: Path, scenario: str | None = None) -> Config | None:
     """The config of a project ULog (its parameters; ``fw_scenario`` info), None if unreadable."""
-    try:
-        from pyulog import ULog
-    except ImportError:  # pragma: no cover - pyulog is a dependency
-        return None
+    from fw_offboard.logs.ulog_read import LogToolError, read_ulog
+
     try:
         # the header only: the project's ULog writer puts the info and the initial
         # parameters there, and the data section is nearly all of the file
-        ulog = ULog(str(path), parse_header_only=True)
-    except Exception:  # pyulog raises assorted errors on bad files
+        ulog = read_ulog(path, header_only=True)
+    except LogToolError:
         return None
     name = scenario or ulog.msg_info_dict.get("fw_scenario")
     try:

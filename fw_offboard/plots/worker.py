@@ -17,7 +17,6 @@ import signal
 from multiprocessing.connection import Connection
 from multiprocessing.process import BaseProcess
 from pathlib import Path
-from types import TracebackType
 from typing import Any
 
 from fw_offboard.plots.draw import can_fork
@@ -48,9 +47,9 @@ def _serve(conn: Connection) -> None:
 class FigureWorker:
     """Figures drawn by a process started now (matplotlib loads during the flight).
 
-    Use as a context manager around the flight; :meth:`plot_run` draws the figures once the
-    run's folder is complete. Without forking (see :func:`can_fork`) it draws in this
-    process.
+    Start it before the flight and :meth:`close` it after (``contextlib.closing``);
+    :meth:`plot_run` draws the figures once the run's folder is complete. Without forking
+    (see :func:`can_fork`) it draws in this process.
     """
 
     def __init__(self) -> None:
@@ -114,14 +113,3 @@ class FigureWorker:
                 self._proc.kill()
                 self._proc.join()
             self._proc = None
-
-    def __enter__(self) -> FigureWorker:
-        return self
-
-    def __exit__(
-        self,
-        exc_type: type[BaseException] | None,
-        exc: BaseException | None,
-        tb: TracebackType | None,
-    ) -> None:
-        self.close()
