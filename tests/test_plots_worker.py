@@ -101,3 +101,13 @@ def test_an_interrupt_while_waiting_ends_the_worker(landing_run: Path, tmp_path:
         pytest.skip("figures are drawn in-process on this machine (no fork)")
     # ended by the caller (SIGKILL), not left to draw figures nobody will wait for
     assert done.stdout.strip() == f"interrupted {-signal.SIGKILL}"
+
+
+def test_a_worker_never_closed_does_not_hang_the_exit() -> None:
+    import subprocess
+    import sys
+
+    script = "from fw_offboard.plots.worker import FigureWorker\nw = FigureWorker()\n"
+    # before the fix this waited forever: multiprocessing joined the worker at exit
+    done = subprocess.run([sys.executable, "-c", script], capture_output=True, timeout=60)
+    assert done.returncode == 0, done.stderr

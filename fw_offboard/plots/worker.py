@@ -11,6 +11,7 @@ caller); elsewhere the figures are drawn here, as before.
 
 from __future__ import annotations
 
+import atexit
 import contextlib
 import multiprocessing
 import signal
@@ -63,6 +64,9 @@ class FigureWorker:
             self._proc.start()
             child.close()
             self._conn = parent
+            # a worker never closed would hang the interpreter's exit: multiprocessing joins
+            # it while it still waits on the pipe this process holds open
+            atexit.register(self.close)
 
     def plot_run(self, out_dir: Path, **options: Any) -> list[Path]:
         """Draw the figures of the run in ``out_dir`` (as :func:`~fw_offboard.plots.plot_run`).
@@ -102,6 +106,7 @@ class FigureWorker:
 
     def close(self) -> None:
         """End the worker if it was not used (idempotent)."""
+        atexit.unregister(self.close)
         if self._conn is not None:
             with contextlib.suppress(OSError):
                 self._conn.send(None)
