@@ -113,7 +113,8 @@ class FigureWorker:
             self._conn.close()
             self._conn = None
         if self._proc is not None:
-            self._proc.join(timeout=5.0)
+            # it ends once matplotlib is loaded (under a second; far more on a busy machine)
+            self._proc.join(timeout=30.0)
             if self._proc.is_alive():
                 self._proc.kill()
                 self._proc.join()
