@@ -10,7 +10,7 @@ import math
 from dataclasses import fields, replace
 
 from fw_offboard.config import Airframe, Environment, Estimate, Truth
-from fw_offboard.jit import kernel
+from fw_offboard.jit import kernel, py_max, py_pow
 
 #: Below this airspeed the angle of attack is taken as the pitch (no flow direction).
 V_EPS_MPS = 1e-3
@@ -193,8 +193,15 @@ def is_stalled(alpha_rad: float, af: Airframe) -> bool:
 
 def trim_alpha_rad(airspeed_mps: float, lift_n: float, af: Airframe, env: Environment) -> float:
     """Angle of attack giving ``lift_n`` at ``airspeed_mps`` on the linear lift curve."""
-    qs = dynamic_factor(af, env) * max(airspeed_mps, 1.0) ** 2
-    return (lift_n / qs - af.cl0) / af.cl_alpha_per_rad
+    k = dynamic_factor(af, env)
+    return trim_alpha_of(airspeed_mps, lift_n, k, af.cl0, af.cl_alpha_per_rad)  # type: ignore[no-any-return]
+
+
+@kernel
+def trim_alpha_of(airspeed: float, lift_n: float, k: float, cl0: float, cla: float) -> float:
+    """:func:`trim_alpha_rad` with K = rho S / 2 and the lift curve unpacked (a kernel)."""
+    qs = k * py_pow(py_max(airspeed, 1.0), 2.0)
+    return (lift_n / qs - cl0) / cla
 
 
 def pitch_accel_from_elevator(

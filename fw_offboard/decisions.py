@@ -11,8 +11,10 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from fw_offboard.airframe import stall_alpha_rad, trim_alpha_rad
+from fw_offboard.airframe import stall_alphas, trim_alpha_of
 from fw_offboard.config import Airframe, Environment, Phases
+from fw_offboard.jit import kernel, py_max, py_min
+from fw_offboard.law import law_constants
 from fw_offboard.state import VehicleState, measured_updraft_mps
 
 
@@ -36,21 +38,30 @@ class DecisionFilter:
         if prev is None or self.tau_s <= 0.0:
             self._last = st
             return st
-        a = min(dt_s / self.tau_s, 1.0) if dt_s > 0.0 else 0.0
-
+        alt, gs, climb, airspeed = filtered_of(
+            prev.alt_m,
+            prev.ground_speed_mps,
+            prev.climb_rate_mps,
+            prev.airspeed_mps,
+            st.alt_m,
+            st.ground_speed_mps,
+            st.climb_rate_mps,
+            st.airspeed_mps,
+            dt_s,
+            self.tau_s,
+        )
         # built field by field: dataclasses.replace costs more than the rest of the step
         out = VehicleState(
             timestamp_us=st.timestamp_us,
             x_m=st.x_m,
-            alt_m=prev.alt_m + a * (st.alt_m - prev.alt_m),
-            ground_speed_mps=prev.ground_speed_mps
-            + a * (st.ground_speed_mps - prev.ground_speed_mps),
-            climb_rate_mps=prev.climb_rate_mps + a * (st.climb_rate_mps - prev.climb_rate_mps),
+            alt_m=alt,
+            ground_speed_mps=gs,
+            climb_rate_mps=climb,
             u_mps=st.u_mps,
             w_mps=st.w_mps,
             pitch_rad=st.pitch_rad,
             q_radps=st.q_radps,
-            airspeed_mps=prev.airspeed_mps + a * (st.airspeed_mps - prev.airspeed_mps),
+            airspeed_mps=airspeed,
             alpha_rad=st.alpha_rad,
             on_ground=st.on_ground,
             armed=st.armed,
@@ -62,10 +73,28 @@ class DecisionFilter:
         return out
 
 
+@kernel
+def filtered_of(alt0, gs0, climb0, airspeed0, alt, gs, climb, airspeed, dt_s, tau_s):
+    """:meth:`DecisionFilter.step` over scalars: the filtered (altitude, ground speed, climb
+    rate, airspeed) from the previous ones and a sample ``dt_s`` later (a kernel)."""
+    a = py_min(dt_s / tau_s, 1.0) if dt_s > 0.0 else 0.0
+    return (
+        alt0 + a * (alt - alt0),
+        gs0 + a * (gs - gs0),
+        climb0 + a * (climb - climb0),
+        airspeed0 + a * (airspeed - airspeed0),
+    )
+
+
+@kernel
 def stop_distance_m(ground_speed_mps: float, mu_roll: float, g_mps2: float) -> float:
     """Distance to stop with idle thrust on friction alone (drag helps: conservative)."""
-    decel = max(mu_roll * g_mps2, 0.05)
+    decel = py_max(mu_roll * g_mps2, 0.05)
     return ground_speed_mps * ground_speed_mps / (2.0 * decel)
+
+
+#: Why a take-off is rejected (:func:`reject_takeoff_of` codes): go on, the runway left, the time.
+TAKEOFF_OK, TAKEOFF_RUNWAY, TAKEOFF_TIME = 0, 1, 2
 
 
 def reject_takeoff(
@@ -81,13 +110,41 @@ def reject_takeoff(
     No lift-off while the runway left is under the stop distance plus the margin, or after
     ``phases.max_takeoff_roll_s`` of rolling.
     """
-    if not st.on_ground:
-        return None
-    left = runway_length_m - st.x_m
-    need = stop_distance_m(max(st.ground_speed_mps, 0.0), mu_roll, g_mps2) + ph.abort_margin_m
+    code, left = reject_takeoff_of(
+        st.on_ground,
+        st.x_m,
+        st.ground_speed_mps,
+        rolling_s,
+        runway_length_m,
+        mu_roll,
+        g_mps2,
+        ph.abort_margin_m,
+        ph.max_takeoff_roll_s,
+    )
+    return takeoff_reason(code, left, st.x_m, rolling_s)
+
+
+@kernel
+def reject_takeoff_of(
+    on_ground, x_m, ground_speed, rolling_s, runway_m, mu_roll, g_mps2, margin_m, max_roll_s
+):
+    """:func:`reject_takeoff` over scalars: (a ``TAKEOFF_*`` code, the runway left) (a kernel)."""
+    if not on_ground:
+        return TAKEOFF_OK, 0.0
+    left = runway_m - x_m
+    need = stop_distance_m(py_max(ground_speed, 0.0), mu_roll, g_mps2) + margin_m
     if left <= need:
-        return f"no lift-off with {left:.0f} m of runway left (x = {st.x_m:.0f} m)"
-    if rolling_s >= ph.max_takeoff_roll_s:
+        return TAKEOFF_RUNWAY, left
+    if rolling_s >= max_roll_s:
+        return TAKEOFF_TIME, left
+    return TAKEOFF_OK, left
+
+
+def takeoff_reason(code: int, left_m: float, x_m: float, rolling_s: float) -> str | None:
+    """The words of a :func:`reject_takeoff_of` code (None: go on)."""
+    if code == TAKEOFF_RUNWAY:
+        return f"no lift-off with {left_m:.0f} m of runway left (x = {x_m:.0f} m)"
+    if code == TAKEOFF_TIME:
         return f"no lift-off after {rolling_s:.0f} s of take-off roll"
     return None
 
@@ -109,6 +166,20 @@ class ApproachCheck:
     #: the flare height (defaults: off).
     touchdown_zone_m: float = float("inf")
 
+    def values(self) -> tuple[float, ...]:
+        """The fields in order, as :func:`unstable_of` takes them."""
+        return (
+            self.gate_m,
+            self.flare_height_m,
+            self.path_tolerance_m,
+            self.min_airspeed_mps,
+            self.max_sink_mps,
+            self.flare_max_sink_mps,
+            self.flare_max_s,
+            self.balloon_m,
+            self.touchdown_zone_m,
+        )
+
 
 def unstable_approach(
     st: VehicleState,
@@ -126,30 +197,78 @@ def unstable_approach(
     height, or floating past the touchdown zone (``past_touchdown_m``: x past the planned
     touchdown point). A landing that would be long is a go-around, as a pilot flies it.
     """
-    if st.on_ground or st.alt_m > chk.gate_m:
-        return None
-    sink = -st.climb_rate_mps
+    code, a, b = unstable_of(
+        st.on_ground,
+        st.alt_m,
+        st.climb_rate_mps,
+        st.airspeed_mps,
+        path_alt_m,
+        chk.values(),
+        in_flare,
+        flare_s,
+        past_touchdown_m,
+    )
+    return unstable_reason(code, a, b)
+
+
+#: Why an approach is unstable (:func:`unstable_of` codes; 0: it is not).
+(
+    STABLE,
+    FLARE_TOO_LONG,
+    FLARE_SLOW,
+    FLARE_SINK,
+    FLARE_BALLOON,
+    FLARE_FLOAT,
+    OFF_PATH,
+    APPROACH_SLOW,
+    APPROACH_SINK,
+) = range(9)
+
+
+@kernel
+def unstable_of(on_ground, alt, climb, airspeed, path_alt, chk, in_flare, flare_s, past_m):
+    """:func:`unstable_approach` over scalars and :meth:`ApproachCheck.values`: (a code,
+    the figures its words quote) (a kernel)."""
+    gate, flare_h, path_tol, min_as, max_sink, flare_max_sink, flare_max_s, balloon, zone = chk
+    if on_ground or alt > gate:
+        return STABLE, 0.0, 0.0
+    sink = -climb
     if in_flare:
-        if flare_s > chk.flare_max_s:  # floating: the air will not let it down
-            return f"no touchdown after {flare_s:.0f} s of flare"
-        if st.alt_m < chk.flare_height_m / 3.0:
-            return None
-        if st.airspeed_mps < chk.min_airspeed_mps * 0.95:
-            return f"airspeed {st.airspeed_mps:.2f} m/s in the flare"
-        if sink > chk.flare_max_sink_mps:
-            return f"sink {sink:.2f} m/s in the flare"
-        if st.alt_m > chk.flare_height_m + chk.balloon_m:
-            return f"ballooned to {st.alt_m:.1f} m in the flare"
-        if past_touchdown_m > chk.touchdown_zone_m:
-            return f"still {st.alt_m:.1f} m up, {past_touchdown_m:.0f} m past the touchdown point"
-        return None
-    if abs(st.alt_m - path_alt_m) > chk.path_tolerance_m:
-        return f"{st.alt_m - path_alt_m:+.1f} m off the glide path"
-    if st.airspeed_mps < chk.min_airspeed_mps:
-        return f"airspeed {st.airspeed_mps:.2f} m/s on the approach"
-    if sink > chk.max_sink_mps:
-        return f"sink {sink:.2f} m/s on the approach"
-    return None
+        if flare_s > flare_max_s:  # floating: the air will not let it down
+            return FLARE_TOO_LONG, flare_s, 0.0
+        if alt < flare_h / 3.0:
+            return STABLE, 0.0, 0.0
+        if airspeed < min_as * 0.95:
+            return FLARE_SLOW, airspeed, 0.0
+        if sink > flare_max_sink:
+            return FLARE_SINK, sink, 0.0
+        if alt > flare_h + balloon:
+            return FLARE_BALLOON, alt, 0.0
+        if past_m > zone:
+            return FLARE_FLOAT, alt, past_m
+        return STABLE, 0.0, 0.0
+    if abs(alt - path_alt) > path_tol:
+        return OFF_PATH, alt - path_alt, 0.0
+    if airspeed < min_as:
+        return APPROACH_SLOW, airspeed, 0.0
+    if sink > max_sink:
+        return APPROACH_SINK, sink, 0.0
+    return STABLE, 0.0, 0.0
+
+
+def unstable_reason(code: int, a: float, b: float) -> str | None:
+    """The words of an :func:`unstable_of` code with its figures (None: stable)."""
+    return {
+        STABLE: lambda: None,
+        FLARE_TOO_LONG: lambda: f"no touchdown after {a:.0f} s of flare",
+        FLARE_SLOW: lambda: f"airspeed {a:.2f} m/s in the flare",
+        FLARE_SINK: lambda: f"sink {a:.2f} m/s in the flare",
+        FLARE_BALLOON: lambda: f"ballooned to {a:.1f} m in the flare",
+        FLARE_FLOAT: lambda: f"still {a:.1f} m up, {b:.0f} m past the touchdown point",
+        OFF_PATH: lambda: f"{a:+.1f} m off the glide path",
+        APPROACH_SLOW: lambda: f"airspeed {a:.2f} m/s on the approach",
+        APPROACH_SINK: lambda: f"sink {a:.2f} m/s on the approach",
+    }[code]()
 
 
 class GustMeter:
@@ -184,19 +303,20 @@ class GustMeter:
         if self._mean is None:
             self._mean = (st.airspeed_mps, w)
             return
-        self.time_s += dt_s
-        a = min(dt_s / self.mean_tau_s, 1.0)
-        b = min(dt_s / self.var_tau_s, 1.0)
-        (mv, mw), (vv, vw) = self._mean, self._var
-        mv, mw = mv + a * (st.airspeed_mps - mv), mw + a * (w - mw)
-        dv, dw = st.airspeed_mps - mv, w - mw
-        self._mean = (mv, mw)
-        self._var = (vv + b * (dv * dv - vv), vw + b * (dw * dw - vw))
+        self.time_s, mv, mw, vv, vw = gust_meter_of(
+            self.time_s,
+            *self._mean,
+            *self._var,
+            st.airspeed_mps,
+            w,
+            dt_s,
+            self.mean_tau_s,
+            self.var_tau_s,
+        )
+        self._mean, self._var = (mv, mw), (vv, vw)
 
     def _unbiased(self, mean_square: float) -> float:
-        # the mean square starts from 0: divide by the weight it has gathered so far
-        gathered = 1.0 - math.exp(-self.time_s / self.var_tau_s)
-        return math.sqrt(mean_square / gathered) if gathered > 1e-9 else 0.0
+        return unbiased_sigma(mean_square, self.time_s, self.var_tau_s)  # type: ignore[no-any-return]
 
     @property
     def sigma_airspeed_mps(self) -> float:
@@ -209,10 +329,36 @@ class GustMeter:
         return self._unbiased(self._var[1])
 
 
+@kernel
+def gust_meter_of(time_s, mv, mw, vv, vw, airspeed, w, dt_s, mean_tau_s, var_tau_s):
+    """:meth:`GustMeter.step` over scalars, after the first sample: (time, the two means,
+    the two mean squares) (a kernel)."""
+    time_s += dt_s
+    a = py_min(dt_s / mean_tau_s, 1.0)
+    b = py_min(dt_s / var_tau_s, 1.0)
+    mv, mw = mv + a * (airspeed - mv), mw + a * (w - mw)
+    dv, dw = airspeed - mv, w - mw
+    return time_s, mv, mw, vv + b * (dv * dv - vv), vw + b * (dw * dw - vw)
+
+
+@kernel
+def unbiased_sigma(mean_square, time_s, var_tau_s):
+    """A standard deviation from a mean square that started from 0 (a kernel)."""
+    # divide by the weight it has gathered so far
+    gathered = 1.0 - math.exp(-time_s / var_tau_s)
+    return math.sqrt(mean_square / gathered) if gathered > 1e-9 else 0.0
+
+
 def gust_alpha_margin_rad(airspeed_mps: float, af: Airframe, env: Environment) -> float:
     """How far the trimmed alpha at ``airspeed_mps`` is under the law's model stall angle."""
-    trim = trim_alpha_rad(airspeed_mps, af.mass_kg * env.g_mps2, af, env)
-    return stall_alpha_rad(af)[1] - trim
+    return gust_margin_of(airspeed_mps, law_constants(af, env))  # type: ignore[no-any-return]
+
+
+@kernel
+def gust_margin_of(airspeed, A):
+    """:func:`gust_alpha_margin_rad` over :func:`~fw_offboard.law.law_constants` (a kernel)."""
+    trim = trim_alpha_of(airspeed, A[7] * A[8], A[0], A[1], A[2])
+    return stall_alphas(A[1], A[2], A[3])[1] - trim
 
 
 def rough_air(
@@ -223,10 +369,22 @@ def rough_air(
     A vertical gust w changes alpha by w / V. At the touchdown speed a ``factor``-sigma
     gust must stay under the stall: ``factor`` sigma_w / V_TD <= the alpha margin there.
     """
-    margin = gust_alpha_margin_rad(touchdown_mps, af, env)
-    gust = factor * sigma_vertical_mps / touchdown_mps
-    if gust <= margin:
-        return None
+    rough, gust, margin = rough_air_of(
+        sigma_vertical_mps, touchdown_mps, factor, law_constants(af, env)
+    )
+    return rough_reason(sigma_vertical_mps, factor, gust, margin) if rough else None
+
+
+@kernel
+def rough_air_of(sigma_vertical, touchdown_speed, factor, A):
+    """:func:`rough_air` over scalars: (too rough, the gust's alpha, the margin) (a kernel)."""
+    margin = gust_margin_of(touchdown_speed, A)
+    gust = factor * sigma_vertical / touchdown_speed
+    return not gust <= margin, gust, margin
+
+
+def rough_reason(sigma_vertical_mps: float, factor: float, gust: float, margin: float) -> str:
+    """The words of a :func:`rough_air_of` that found the air too rough."""
     return (
         f"air too rough: vertical gusts sigma {sigma_vertical_mps:.2f} m/s, {factor:g} sigma"
         f" is {gust:.3f} rad of alpha against a {margin:.3f} rad stall margin at touchdown"
@@ -243,7 +401,13 @@ def gust_speed_mps(
 ) -> float:
     """The lowest speed from ``min_mps`` (up to ``max_mps``) at which a ``factor``-sigma
     vertical gust keeps alpha under the stall: a gust increment for climb-out and hold."""
+    return gust_speed_of(min_mps, max_mps, sigma_vertical_mps, factor, law_constants(af, env))  # type: ignore[no-any-return]
+
+
+@kernel
+def gust_speed_of(min_mps, max_mps, sigma_vertical, factor, A):
+    """:func:`gust_speed_mps` over scalars (a kernel)."""
     v = min_mps
-    while v < max_mps and factor * sigma_vertical_mps / v > gust_alpha_margin_rad(v, af, env):
+    while v < max_mps and factor * sigma_vertical / v > gust_margin_of(v, A):
         v += 0.1
-    return min(v, max_mps)
+    return py_min(v, max_mps)

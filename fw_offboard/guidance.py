@@ -11,9 +11,11 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from fw_offboard.airframe import lift_drag_n, stall_alpha_rad, trim_alpha_rad
+from fw_offboard.airframe import lift_drag_of, stall_alpha_rad, stall_alphas, trim_alpha_of
 from fw_offboard.config import Airframe, Environment, Reference
-from fw_offboard.state import VehicleState, measured_updraft_mps
+from fw_offboard.jit import kernel, py_max, py_min, py_pow
+from fw_offboard.law import law_constants
+from fw_offboard.state import VehicleState, measured_updraft_of
 
 
 @dataclass(frozen=True, slots=True)
@@ -36,43 +38,84 @@ class GlidePath:
 
     def altitude_m(self, x_m: float) -> tuple[float, float]:
         """h_ref(x) and dh_ref/dx."""
-        if x_m <= self.intercept_x_m:
-            return self.start_alt_m, 0.0
-        if x_m <= self.flare_start_x_m:
-            return self.start_alt_m - (x_m - self.intercept_x_m) * self.tan_glide, -self.tan_glide
-        if x_m <= self.touchdown_x_m:
-            amp = self.tan_glide * self.flare_lambda_m
-            e = math.exp(-(x_m - self.flare_start_x_m) / self.flare_lambda_m)
-            return amp * e - self.flare_offset_m, -self.tan_glide * e
-        return 0.0, -self.touchdown_slope
+        return glide_altitude(self.values(), x_m)  # type: ignore[no-any-return]
+
+    def values(self) -> tuple[float, ...]:
+        """The fields in order, as the kernels take a path."""
+        return (
+            self.start_alt_m,
+            self.intercept_x_m,
+            self.tan_glide,
+            self.flare_start_x_m,
+            self.flare_lambda_m,
+            self.flare_offset_m,
+            self.touchdown_x_m,
+            self.touchdown_slope,
+        )
+
+
+@kernel
+def glide_altitude(path, x_m):
+    """:meth:`GlidePath.altitude_m` over :meth:`GlidePath.values` (a kernel)."""
+    start_alt, intercept_x, tan_glide, flare_x, lam, offset, touchdown_x, slope_td = path
+    if x_m <= intercept_x:
+        return start_alt, 0.0
+    if x_m <= flare_x:
+        return start_alt - (x_m - intercept_x) * tan_glide, -tan_glide
+    if x_m <= touchdown_x:
+        amp = tan_glide * lam
+        e = math.exp(-(x_m - flare_x) / lam)
+        return amp * e - offset, -tan_glide * e
+    return 0.0, -slope_td
 
 
 def plan_glide_path(
     x0_m: float, alt0_m: float, touchdown_speed_mps: float, ref: Reference, intercept_m: float
 ) -> GlidePath:
     """Plan the path from (x0, alt0): level for ``intercept_m``, glide, flare to the runway."""
-    tan_g = math.tan(ref.glide_angle_rad)
-    slope_td = min(ref.flare_sink_mps / touchdown_speed_mps, 0.9 * tan_g)
-    lam = ref.flare_height_m / (tan_g - slope_td)
+    return GlidePath(
+        *glide_plan(
+            x0_m,
+            alt0_m,
+            touchdown_speed_mps,
+            ref.glide_angle_rad,
+            ref.flare_sink_mps,
+            ref.flare_height_m,
+            intercept_m,
+        )
+    )
+
+
+@kernel
+def glide_plan(x0_m, alt0_m, touchdown_speed, glide_angle, flare_sink, flare_height, intercept_m):
+    """:func:`plan_glide_path` over scalars: the path's :meth:`GlidePath.values` (a kernel)."""
+    tan_g = math.tan(glide_angle)
+    slope_td = py_min(flare_sink / touchdown_speed, 0.9 * tan_g)
+    lam = flare_height / (tan_g - slope_td)
     flare_len = lam * math.log(tan_g / slope_td)
     intercept = x0_m + intercept_m
-    flare_x = intercept + (alt0_m - ref.flare_height_m) / tan_g
-    return GlidePath(
-        start_alt_m=alt0_m,
-        intercept_x_m=intercept,
-        tan_glide=tan_g,
-        flare_start_x_m=flare_x,
-        flare_lambda_m=lam,
-        flare_offset_m=lam * slope_td,
-        touchdown_x_m=flare_x + flare_len,
-        touchdown_slope=slope_td,
-    )
+    flare_x = intercept + (alt0_m - flare_height) / tan_g
+    return alt0_m, intercept, tan_g, flare_x, lam, lam * slope_td, flare_x + flare_len, slope_td
 
 
 def climb_rate_command(st: VehicleState, alt_ref_m: float, dalt_dx: float, ref: Reference) -> float:
     """Climb-rate command: path feed-forward plus altitude feedback, within limits."""
-    cmd = st.ground_speed_mps * dalt_dx + ref.alt_gain_per_s * (alt_ref_m - st.alt_m)
-    return min(max(cmd, -ref.sink_rate_max_mps), ref.climb_rate_mps)
+    return climb_rate_of(  # type: ignore[no-any-return]
+        st.ground_speed_mps,
+        st.alt_m,
+        alt_ref_m,
+        dalt_dx,
+        ref.alt_gain_per_s,
+        ref.sink_rate_max_mps,
+        ref.climb_rate_mps,
+    )
+
+
+@kernel
+def climb_rate_of(ground_speed, alt, alt_ref, dalt_dx, alt_gain, sink_max, climb_max):
+    """:func:`climb_rate_command` over scalars (a kernel)."""
+    cmd = ground_speed * dalt_dx + alt_gain * (alt_ref - alt)
+    return py_min(py_max(cmd, -sink_max), climb_max)
 
 
 def flare_climb_floor_mps(alt_m: float, entry_sink_mps: float, ref: Reference) -> float:
@@ -84,9 +127,15 @@ def flare_climb_floor_mps(alt_m: float, entry_sink_mps: float, ref: Reference) -
     at 5.5 m/s airspeed leaves 0.5 m/s over the ground). Flown through the air, the flare
     comes down in the same few seconds whatever the wind.
     """
-    s_td = ref.flare_sink_mps
-    s_e = max(entry_sink_mps, s_td)
-    frac = min(max(alt_m / ref.flare_height_m, 0.0), 1.0)
+    return flare_floor_of(alt_m, entry_sink_mps, ref.flare_sink_mps, ref.flare_height_m)  # type: ignore[no-any-return]
+
+
+@kernel
+def flare_floor_of(alt_m, entry_sink, flare_sink, flare_height):
+    """:func:`flare_climb_floor_mps` over scalars (a kernel)."""
+    s_td = flare_sink
+    s_e = py_max(entry_sink, s_td)
+    frac = py_min(py_max(alt_m / flare_height, 0.0), 1.0)
     return -(s_td + (s_e - s_td) * frac)
 
 
@@ -96,25 +145,59 @@ def alpha_limit_rad(af: Airframe, ref: Reference) -> float:
     return min(ref.alpha_max_rad, stall_alpha_rad(af)[1] - ref.stall_alpha_margin_rad)
 
 
-def _unlimited_pitch(
-    st: VehicleState, climb_rate_cmd_mps: float, af: Airframe, env: Environment, ref: Reference
-) -> float:
-    v = max(st.airspeed_mps, 1.0)
+def path_constants(ref: Reference) -> tuple[float, ...]:
+    """The outer loop's gains and limits as :func:`path_pitch` takes them."""
+    return (
+        ref.updraft_gain,
+        ref.climb_rate_gain_radpmps,
+        ref.alpha_max_rad,
+        ref.stall_alpha_margin_rad,
+        ref.pitch_min_rad,
+        ref.pitch_max_rad,
+        ref.climb_rate_integral_gain_radpm,
+        ref.trim_integral_limit_rad,
+    )
+
+
+@kernel
+def _unlimited_pitch(airspeed, alpha, pitch, climb, rate, A, R):
+    v = py_max(airspeed, 1.0)
     # the climb rate over the ground is the air's plus the air mass's own (an updraft): fly
     # the path relative to the air that gives the commanded one over the ground
-    updraft = ref.updraft_gain * measured_updraft_mps(st, v)
-    gamma_c = math.asin(min(max((climb_rate_cmd_mps - updraft) / v, -0.5), 0.5))
-    alpha = trim_alpha_rad(v, af.mass_kg * env.g_mps2 * math.cos(gamma_c), af, env)
-    return gamma_c + alpha + ref.climb_rate_gain_radpmps * (climb_rate_cmd_mps - st.climb_rate_mps)
+    updraft = R[0] * measured_updraft_of(climb, pitch, alpha, v)
+    gamma_c = math.asin(py_min(py_max((rate - updraft) / v, -0.5), 0.5))
+    trim = trim_alpha_of(v, A[7] * A[8] * math.cos(gamma_c), A[0], A[1], A[2])
+    return gamma_c + trim + R[1] * (rate - climb)
 
 
-def _limited_pitch(theta: float, st: VehicleState, af: Airframe, ref: Reference) -> float:
-    theta = min(theta, st.pitch_rad - st.alpha_rad + alpha_limit_rad(af, ref))
-    return min(max(theta, ref.pitch_min_rad), ref.pitch_max_rad)
+@kernel
+def _limited_pitch(theta, alpha, pitch, A, R):
+    a_limit = py_min(R[2], stall_alphas(A[1], A[2], A[3])[1] - R[3])
+    theta = py_min(theta, pitch - alpha + a_limit)
+    return py_min(py_max(theta, R[4]), R[5])
 
 
 #: The trim integral learns only from climb-rate errors smaller than this, m/s.
 TRIM_LEARN_BAND_MPS = 0.3
+
+
+@kernel
+def path_pitch(airspeed, alpha, pitch, climb, rate, trim, dt_s, learn, has_floor, floor, A, R):
+    """:meth:`FlightPathLoop.command` over scalars: (theta_c, the trim integral after the
+    step); ``A`` is :func:`~fw_offboard.law.law_constants`, ``R`` :func:`path_constants`
+    (a kernel)."""
+    raw = _unlimited_pitch(airspeed, alpha, pitch, climb, rate, A, R) + trim
+    theta = _limited_pitch(raw, alpha, pitch, A, R)
+    free = _limited_pitch(raw + 1e-6, alpha, pitch, A, R)  # would more trim move the command?
+    err = rate - climb
+    if has_floor and theta <= floor:
+        theta = floor
+        free = theta if err < 0.0 else theta + 1.0  # less trim would not move it
+    learn = learn and abs(err) < TRIM_LEARN_BAND_MPS
+    if learn and (free > theta or err * trim < 0.0):  # not limited, or unwinding
+        lim = R[7]
+        trim = py_min(py_max(trim + R[6] * err * dt_s, -lim), lim)
+    return theta, trim
 
 
 class FlightPathLoop:
@@ -136,6 +219,7 @@ class FlightPathLoop:
     def __init__(self, ref: Reference) -> None:
         self.ref = ref
         self.trim_rad = 0.0
+        self._R = path_constants(ref)
 
     def command(
         self,
@@ -153,20 +237,21 @@ class FlightPathLoop:
         ``pitch_floor_rad`` (the flare's nose-up floor) bounds the command from below; the
         integral does not wind down against it.
         """
-        ref = self.ref
-        raw = _unlimited_pitch(st, climb_rate_cmd_mps, af, env, ref) + self.trim_rad
-        theta = _limited_pitch(raw, st, af, ref)
-        free = _limited_pitch(raw + 1e-6, st, af, ref)  # would more trim move the command?
-        err = climb_rate_cmd_mps - st.climb_rate_mps
-        if pitch_floor_rad is not None and theta <= pitch_floor_rad:
-            theta = pitch_floor_rad
-            free = theta if err < 0.0 else theta + 1.0  # less trim would not move it
-        learn = learn and abs(err) < TRIM_LEARN_BAND_MPS
-        if learn and (free > theta or err * self.trim_rad < 0.0):  # not limited, or unwinding
-            lim = ref.trim_integral_limit_rad
-            step = ref.climb_rate_integral_gain_radpm * err * dt_s
-            self.trim_rad = min(max(self.trim_rad + step, -lim), lim)
-        return theta
+        theta, self.trim_rad = path_pitch(
+            st.airspeed_mps,
+            st.alpha_rad,
+            st.pitch_rad,
+            st.climb_rate_mps,
+            climb_rate_cmd_mps,
+            self.trim_rad,
+            dt_s,
+            learn,
+            pitch_floor_rad is not None,
+            0.0 if pitch_floor_rad is None else pitch_floor_rad,
+            law_constants(af, env),
+            self._R,
+        )
+        return theta  # type: ignore[no-any-return]
 
     def reset(self) -> None:
         """Forget the integral (a new phase of flight)."""
@@ -212,18 +297,40 @@ class LiftEstimate:
         dt_s: float,
     ) -> None:
         """Filter one sample of s over ``dt_s`` (call only in steady flight)."""
-        if self.tau_s <= 0.0 or abs(climb_rate_cmd_mps - st.climb_rate_mps) >= LIFT_LEARN_BAND_MPS:
-            return
-        v = st.airspeed_mps
-        if v < 1.0:
-            return
-        cos_g = math.sqrt(max(1.0 - (st.climb_rate_mps / v) ** 2, 0.5))
-        lift_n = lift_drag_n(v, st.alpha_rad, af, env)[0]
-        raw = lift_n / (af.mass_kg * env.g_mps2 * cos_g)
-        raw = min(max(raw, 1.0 / self.max_scale), self.max_scale)
-        self.scale += min(dt_s / self.tau_s, 1.0) * (raw - self.scale)
+        self.scale = lift_scale_update(
+            self.scale,
+            self.tau_s,
+            self.max_scale,
+            st.airspeed_mps,
+            st.alpha_rad,
+            st.climb_rate_mps,
+            climb_rate_cmd_mps,
+            dt_s,
+            law_constants(af, env),
+        )
 
     def speed_factor(self) -> float:
         """sqrt(s), never under 1: an airframe with more lift keeps the model's speeds (its
         true stall angle may be lower than the model's)."""
-        return math.sqrt(min(max(self.scale, 1.0), self.max_scale))
+        return speed_factor_of(self.scale, self.max_scale)  # type: ignore[no-any-return]
+
+
+@kernel
+def lift_scale_update(scale, tau_s, max_scale, airspeed, alpha, climb, rate, dt_s, A):
+    """:meth:`LiftEstimate.update` over scalars: the estimate after the sample (a kernel)."""
+    if tau_s <= 0.0 or abs(rate - climb) >= LIFT_LEARN_BAND_MPS:
+        return scale
+    v = airspeed
+    if v < 1.0:
+        return scale
+    cos_g = math.sqrt(py_max(1.0 - py_pow(climb / v, 2.0), 0.5))
+    lift_n = lift_drag_of(v, alpha, A[0], A[1], A[2], A[3], A[4], A[5], A[6])[0]
+    raw = lift_n / (A[7] * A[8] * cos_g)
+    raw = py_min(py_max(raw, 1.0 / max_scale), max_scale)
+    return scale + py_min(dt_s / tau_s, 1.0) * (raw - scale)
+
+
+@kernel
+def speed_factor_of(scale, max_scale):
+    """:meth:`LiftEstimate.speed_factor` over scalars (a kernel)."""
+    return math.sqrt(py_min(py_max(scale, 1.0), max_scale))

@@ -16,6 +16,7 @@ kernels in the same process need ``np.dot``; nothing changes where scipy.linalg 
 
 from __future__ import annotations
 
+import ctypes
 import os
 import sys
 from collections.abc import Callable
@@ -43,3 +44,33 @@ F = TypeVar("F", bound=Callable[..., Any])
 def kernel(fn: F) -> F:
     """Compile ``fn`` in nopython mode, cached on disk next to its module."""
     return cast(F, numba.njit(cache=True, nogil=True)(fn))
+
+
+@kernel
+def py_max(a: float, b: float) -> float:
+    """Python's ``max(a, b)`` of two floats, in a kernel: ``a`` unless ``b`` is greater (so
+    ``max(-0.0, 0.0)`` is -0.0, as CPython gives it; a ported formula stays bit for bit)."""
+    return b if b > a else a
+
+
+@kernel
+def py_min(a: float, b: float) -> float:
+    """Python's ``min(a, b)`` of two floats, in a kernel: ``a`` unless ``b`` is less."""
+    return b if b < a else a
+
+
+def _pow_symbol() -> str:
+    try:
+        ctypes.CDLL(None).powf64  # noqa: B018  # glibc 2.27 and later
+    except (AttributeError, OSError):
+        return "pow"
+    return "powf64"
+
+
+#: CPython's ``x ** y`` of floats in a kernel: libm's pow, called by a name LLVM does not
+#: know (glibc's alias ``powf64``), so ``pow(x, 2.0)`` is not folded into ``x * x``, which
+#: differs from libm's pow in the last bit for about 1 argument in 1,300. Where the alias
+#: is missing (not glibc) it is ``pow``, and such a square may differ in that last bit.
+py_pow = numba.types.ExternalFunction(
+    _pow_symbol(), numba.types.float64(numba.types.float64, numba.types.float64)
+)

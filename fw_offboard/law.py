@@ -11,8 +11,9 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from fw_offboard.airframe import lift_drag_n
+from fw_offboard.airframe import aero_constants, lift_drag_of
 from fw_offboard.config import Airframe, Environment, LawGains
+from fw_offboard.jit import kernel, py_max, py_min
 from fw_offboard.state import VehicleState
 
 
@@ -41,12 +42,13 @@ class LawOutput:
     ground_model: bool
 
 
+@kernel
 def sigma(s: float, L: float, M: float) -> float:
     """Linear saturation for (L, M): identity on [-L, L], odd, continuous, |sigma| < M.
 
     ``sigma(s) = L + atan(n (s - L)) / n`` above L and ``-L + atan(n (s + L)) / n`` below
     -L, with ``n = pi / (2 (M - L))`` (the paper prints ``+L`` on the lower branch, which
-    breaks continuity and oddness; see ``docs/law.md``).
+    breaks continuity and oddness; see ``docs/law.md``). A kernel.
     """
     if s > L:
         n = math.pi / (2.0 * (M - L))
@@ -55,6 +57,68 @@ def sigma(s: float, L: float, M: float) -> float:
         n = math.pi / (2.0 * (M - L))
         return -L + math.atan(n * (s + L)) / n
     return s
+
+
+def law_constants(af: Airframe, env: Environment) -> tuple[float, ...]:
+    """The law's airframe as the kernels take it: :func:`~fw_offboard.airframe.aero_constants`
+    then (mass, g, mu_roll, T_max)."""
+    return (*aero_constants(af, env), af.mass_kg, env.g_mps2, af.mu_roll, af.thrust_max_n)
+
+
+def gain_constants(gains: LawGains) -> tuple[float, float, float, float, float]:
+    """(L, M, k_T, k_theta, k_q): the gains as :func:`law_kernel` takes them."""
+    return gains.sat_L, gains.sat_M, gains.k_T, gains.k_theta, gains.k_q
+
+
+@kernel
+def _lift_drag(v, a, A):
+    return lift_drag_of(v, a, A[0], A[1], A[2], A[3], A[4], A[5], A[6])
+
+
+@kernel
+def thrust_air_of(airspeed, alpha, pitch, q, u_dot_wanted, A):
+    """:func:`thrust_air_n` over scalars and :func:`law_constants` (a kernel)."""
+    lift, drag = _lift_drag(airspeed, alpha, A)
+    w_air = airspeed * math.sin(alpha)
+    return (
+        A[7] * (u_dot_wanted + q * w_air + A[8] * math.sin(pitch))
+        - lift * math.sin(alpha)
+        + drag * math.cos(alpha)
+    )
+
+
+@kernel
+def thrust_ground_of(airspeed, alpha, pitch, q, u_dot_wanted, A):
+    """:func:`thrust_ground_n` over scalars and :func:`law_constants` (a kernel)."""
+    th = pitch
+    lift, drag = _lift_drag(airspeed, th, A)
+    ct = math.cos(th)
+    m, g, mu = A[7], A[8], A[9]
+    return (
+        m * (u_dot_wanted + q * (airspeed * math.sin(alpha))) / ct + drag + mu * (m * g - lift)
+    ) / (ct + mu * math.sin(th))
+
+
+@kernel
+def law_kernel(u, airspeed, alpha, pitch, q, on_ground, u_d, u_d_dot, pitch_d, q_d, q_d_dot, A, G):
+    """:func:`unified_law` over scalars (a kernel): ``u`` is the speed it tracks, ``A``
+    :func:`law_constants`, ``G`` :func:`gain_constants`. Returns (thrust before and after
+    the limit, tau, e1, e2, e3, saturated, ground model)."""
+    e1 = u - u_d
+    e2 = pitch - pitch_d
+    e3 = q - q_d
+    u_dot = u_d_dot - G[2] * sigma(e1, G[0], G[1])
+    ground = False
+    thrust = thrust_air_of(airspeed, alpha, pitch, q, u_dot, A)
+    if on_ground:
+        t_ground = thrust_ground_of(airspeed, alpha, pitch, q, u_dot, A)
+        lift = _lift_drag(airspeed, pitch, A)[0]
+        reaction = A[7] * A[8] - lift - py_max(t_ground, 0.0) * math.sin(pitch)
+        if reaction > 0.0:
+            thrust, ground = t_ground, True
+    limited = py_min(py_max(thrust, 0.0), A[10])
+    tau = -G[3] * e2 - G[4] * e3 + q_d_dot
+    return thrust, limited, tau, e1, e2, e3, limited != thrust, ground
 
 
 def air_body_velocity(st: VehicleState) -> tuple[float, float]:
@@ -71,14 +135,8 @@ def thrust_air_n(st: VehicleState, u_dot_wanted: float, af: Airframe, env: Envir
 
     u and w are air-relative (steady wind: the same dynamics as the inertial ones).
     """
-    lift, drag = lift_drag_n(st.airspeed_mps, st.alpha_rad, af, env)
-    a = st.alpha_rad
-    w_air = air_body_velocity(st)[1]
-    return (
-        af.mass_kg * (u_dot_wanted + st.q_radps * w_air + env.g_mps2 * math.sin(st.pitch_rad))
-        - lift * math.sin(a)
-        + drag * math.cos(a)
-    )
+    A = law_constants(af, env)
+    return thrust_air_of(st.airspeed_mps, st.alpha_rad, st.pitch_rad, st.q_radps, u_dot_wanted, A)  # type: ignore[no-any-return]
 
 
 def thrust_ground_n(st: VehicleState, u_dot_wanted: float, af: Airframe, env: Environment) -> float:
@@ -87,15 +145,10 @@ def thrust_ground_n(st: VehicleState, u_dot_wanted: float, af: Airframe, env: En
     From m x'' = T cos(theta) - D - mu (m g - L - T sin(theta)) and
     du/dt = cos(theta) x'' - q w.
     """
-    th = st.pitch_rad
-    lift, drag = lift_drag_n(st.airspeed_mps, th, af, env)
-    ct = math.cos(th)
-    m = af.mass_kg
-    return (
-        m * (u_dot_wanted + st.q_radps * air_body_velocity(st)[1]) / ct
-        + drag
-        + af.mu_roll * (m * env.g_mps2 - lift)
-    ) / (ct + af.mu_roll * math.sin(th))
+    A = law_constants(af, env)
+    return thrust_ground_of(
+        st.airspeed_mps, st.alpha_rad, st.pitch_rad, st.q_radps, u_dot_wanted, A
+    )  # type: ignore[no-any-return]
 
 
 def unified_law(
@@ -114,19 +167,20 @@ def unified_law(
     u is the air-relative one (:func:`air_body_velocity`), or with ``on_ground_speed`` the
     inertial one (the roll-out stops over the ground, whatever the wind).
     """
-    u = st.u_mps if on_ground_speed else air_body_velocity(st)[0]
-    e1 = u - ref.u_d_mps
-    e2 = st.pitch_rad - ref.pitch_d_rad
-    e3 = st.q_radps - ref.q_d_radps
-    u_dot = ref.u_d_dot_mps2 - gains.k_T * sigma(e1, gains.sat_L, gains.sat_M)
-    ground = False
-    thrust = thrust_air_n(st, u_dot, af, env)
-    if st.on_ground:
-        t_ground = thrust_ground_n(st, u_dot, af, env)
-        lift, _ = lift_drag_n(st.airspeed_mps, st.pitch_rad, af, env)
-        reaction = af.mass_kg * env.g_mps2 - lift - max(t_ground, 0.0) * math.sin(st.pitch_rad)
-        if reaction > 0.0:
-            thrust, ground = t_ground, True
-    limited = min(max(thrust, 0.0), af.thrust_max_n)
-    tau = -gains.k_theta * e2 - gains.k_q * e3 + ref.q_d_dot_radps2
-    return LawOutput(thrust, limited, tau, e1, e2, e3, limited != thrust, ground)
+    u = st.u_mps if on_ground_speed else st.airspeed_mps * math.cos(st.alpha_rad)
+    out = law_kernel(
+        u,
+        st.airspeed_mps,
+        st.alpha_rad,
+        st.pitch_rad,
+        st.q_radps,
+        st.on_ground,
+        ref.u_d_mps,
+        ref.u_d_dot_mps2,
+        ref.pitch_d_rad,
+        ref.q_d_radps,
+        ref.q_d_dot_radps2,
+        law_constants(af, env),
+        gain_constants(gains),
+    )
+    return LawOutput(*out)

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from fw_offboard.jit import kernel
 from fw_offboard.records import Phase
 from fw_offboard.state import VehicleState
 
@@ -29,26 +30,58 @@ class PhaseLimits:
     stop_speed_mps: float
     mission: bool
 
+    def values(self) -> tuple[float, ...]:
+        """The numbers as :func:`next_phase_of` takes them (``mission`` apart)."""
+        return (
+            self.v1_mps,
+            self.vr_mps,
+            self.taxi_exit_frac,
+            self.target_alt_m,
+            self.climb_capture_m,
+            self.hold_time_s,
+            self.flare_height_m,
+            self.derotate_pitch_rad,
+            self.stop_speed_mps,
+        )
+
 
 def next_phase(phase: Phase, st: VehicleState, time_in_phase_s: float, lim: PhaseLimits) -> Phase:
     """The phase after ``phase`` given the measured state (the same phase if no change)."""
+    return Phase(
+        next_phase_of(
+            int(phase),
+            st.airspeed_mps,
+            st.alt_m,
+            st.ground_speed_mps,
+            st.pitch_rad,
+            st.on_ground,
+            time_in_phase_s,
+            lim.values(),
+            lim.mission,
+        )
+    )
+
+
+@kernel
+def next_phase_of(phase, airspeed, alt, ground_speed, pitch, on_ground, time_in_phase, L, mission):
+    """:func:`next_phase` over scalars and :meth:`PhaseLimits.values` (a kernel)."""
     P = Phase
-    if phase == P.TAXI and st.airspeed_mps >= lim.taxi_exit_frac * lim.v1_mps:
+    if phase == P.TAXI and airspeed >= L[2] * L[0]:
         return P.ACCELERATION
-    if phase == P.ACCELERATION and st.airspeed_mps >= lim.vr_mps:
+    if phase == P.ACCELERATION and airspeed >= L[1]:
         return P.ROTATION
-    if phase == P.ROTATION and not st.on_ground:
+    if phase == P.ROTATION and not on_ground:
         return P.CLIMB
-    if phase == P.CLIMB and st.alt_m >= lim.target_alt_m - lim.climb_capture_m:
+    if phase == P.CLIMB and alt >= L[3] - L[4]:
         return P.ALTITUDE_HOLD
-    if phase == P.ALTITUDE_HOLD and lim.mission and time_in_phase_s >= lim.hold_time_s:
+    if phase == P.ALTITUDE_HOLD and mission and time_in_phase >= L[5]:
         return P.APPROACH
-    if phase in (P.APPROACH, P.FLARE) and st.on_ground:
+    if (phase == P.APPROACH or phase == P.FLARE) and on_ground:
         return P.TOUCHDOWN
-    if phase == P.APPROACH and st.alt_m <= lim.flare_height_m:
+    if phase == P.APPROACH and alt <= L[6]:
         return P.FLARE
-    if phase == P.TOUCHDOWN and st.pitch_rad <= lim.derotate_pitch_rad:
+    if phase == P.TOUCHDOWN and pitch <= L[7]:
         return P.GROUND_ROLL
-    if phase in (P.TOUCHDOWN, P.GROUND_ROLL) and st.ground_speed_mps <= lim.stop_speed_mps:
+    if (phase == P.TOUCHDOWN or phase == P.GROUND_ROLL) and ground_speed <= L[8]:
         return P.STOPPED
     return phase

@@ -11,6 +11,7 @@ import math
 from dataclasses import dataclass, replace
 
 from fw_offboard.config import Reference as ReferenceConfig
+from fw_offboard.jit import kernel, py_max, py_min, py_pow
 
 
 @dataclass(frozen=True, slots=True)
@@ -35,16 +36,24 @@ class SpeedReference:
 
     def sample(self, target_mps: float, accel_max: float, decel_max: float) -> SpeedSample:
         """The reference now, for a target and limits (does not advance time)."""
-        raw = (target_mps - self.u_d_mps) / self.tau_s
-        if raw > accel_max:
-            return SpeedSample(self.u_d_mps, accel_max, 0.0)
-        if raw < -decel_max:
-            return SpeedSample(self.u_d_mps, -decel_max, 0.0)
-        return SpeedSample(self.u_d_mps, raw, -raw / self.tau_s)
+        return SpeedSample(
+            *speed_sample(self.u_d_mps, self.tau_s, target_mps, accel_max, decel_max)
+        )
 
     def advance(self, sample: SpeedSample, dt_s: float) -> None:
         """Move u_d along the sampled derivative for ``dt_s`` (exact over a held step)."""
         self.u_d_mps = sample.u_d_mps + sample.u_d_dot_mps2 * dt_s
+
+
+@kernel
+def speed_sample(u_d, tau_s, target, accel_max, decel_max):
+    """:meth:`SpeedReference.sample` over scalars: (u_d, du_d/dt, d2u_d/dt2) (a kernel)."""
+    raw = (target - u_d) / tau_s
+    if raw > accel_max:
+        return u_d, accel_max, 0.0
+    if raw < -decel_max:
+        return u_d, -decel_max, 0.0
+    return u_d, raw, -raw / tau_s
 
 
 @dataclass(frozen=True, slots=True)
@@ -70,20 +79,32 @@ class PitchReference:
 
     def sample(self, pitch_cmd_rad: float) -> PitchSample:
         """The reference now for a command (does not advance time)."""
-        w = self.omega
-        qdd = w * w * (pitch_cmd_rad - self.pitch_d_rad) - 2.0 * self.zeta * w * self.q_d_radps
-        return PitchSample(self.pitch_d_rad, self.q_d_radps, qdd)
+        return PitchSample(
+            *pitch_sample(self.pitch_d_rad, self.q_d_radps, self.omega, self.zeta, pitch_cmd_rad)
+        )
 
     def advance(self, sample: PitchSample, dt_s: float) -> None:
         """Integrate over ``dt_s`` with the sampled (held) dq_d/dt: exact for a held input."""
-        self.pitch_d_rad = (
-            sample.pitch_d_rad + sample.q_d_radps * dt_s + 0.5 * sample.q_d_dot_radps2 * dt_s**2
+        self.pitch_d_rad, self.q_d_radps = pitch_advance(
+            sample.pitch_d_rad, sample.q_d_radps, sample.q_d_dot_radps2, dt_s
         )
-        self.q_d_radps = sample.q_d_radps + sample.q_d_dot_radps2 * dt_s
 
     def reset(self, pitch_rad: float, q_radps: float) -> None:
         """Restart the filter at a given pitch and rate."""
         self.pitch_d_rad, self.q_d_radps = pitch_rad, q_radps
+
+
+@kernel
+def pitch_sample(pitch_d, q_d, omega, zeta, pitch_cmd):
+    """:meth:`PitchReference.sample` over scalars: (theta_d, q_d, dq_d/dt) (a kernel)."""
+    w = omega
+    return pitch_d, q_d, w * w * (pitch_cmd - pitch_d) - 2.0 * zeta * w * q_d
+
+
+@kernel
+def pitch_advance(pitch_d, q_d, q_d_dot, dt_s):
+    """:meth:`PitchReference.advance` over scalars: (theta_d, q_d) after ``dt_s`` (a kernel)."""
+    return pitch_d + q_d * dt_s + 0.5 * q_d_dot * py_pow(dt_s, 2.0), q_d + q_d_dot * dt_s
 
 
 def gaussian_pitch(speed: SpeedSample, theta_lim_rad: float, c: float, d: float) -> PitchSample:
@@ -93,12 +114,19 @@ def gaussian_pitch(speed: SpeedSample, theta_lim_rad: float, c: float, d: float)
     With the printed (c, d) and V_d in m/s this stays within a few percent of theta_lim
     over the whole run (GUIDE section 5, item 5); it is offered for comparison only.
     """
-    v, vd, vdd = speed.u_d_mps, speed.u_d_dot_mps2, speed.u_d_ddot_mps3
-    theta = theta_lim_rad * math.exp(-0.5 * (v - c) ** 2 / (d * d))
+    return PitchSample(
+        *gaussian_of(speed.u_d_mps, speed.u_d_dot_mps2, speed.u_d_ddot_mps3, theta_lim_rad, c, d)
+    )
+
+
+@kernel
+def gaussian_of(v, vd, vdd, theta_lim_rad, c, d):
+    """:func:`gaussian_pitch` over scalars (a kernel)."""
+    theta = theta_lim_rad * math.exp(-0.5 * py_pow(v - c, 2.0) / (d * d))
     g = -(v - c) / (d * d)
     q = theta * g * vd
     qdot = q * g * vd + theta * (-1.0 / (d * d)) * vd * vd + theta * g * vdd
-    return PitchSample(theta, q, qdot)
+    return theta, q, qdot
 
 
 @dataclass(frozen=True, slots=True)
@@ -135,7 +163,14 @@ def accel_limited(pitch: PitchSample, accel_max_radps2: float) -> PitchSample:
     lift dump can use it too (``reference.derotate_pitch_accel_max_radps2``), but by default
     does not: there the runway's rate-setpoint cap does the link's part without slowing it.
     """
-    a = accel_max_radps2
-    if a <= 0.0:
+    if accel_max_radps2 <= 0.0:
         return pitch
-    return replace(pitch, q_d_dot_radps2=min(max(pitch.q_d_dot_radps2, -a), a))
+    return replace(pitch, q_d_dot_radps2=accel_limit(pitch.q_d_dot_radps2, accel_max_radps2))
+
+
+@kernel
+def accel_limit(q_d_dot, accel_max):
+    """dq_d/dt within +-``accel_max`` (0: not limited) (a kernel of :func:`accel_limited`)."""
+    if accel_max <= 0.0:
+        return q_d_dot
+    return py_min(py_max(q_d_dot, -accel_max), accel_max)

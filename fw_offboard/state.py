@@ -5,6 +5,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from fw_offboard.jit import kernel
+
 
 @dataclass(frozen=True, slots=True)
 class VehicleState:
@@ -52,4 +54,10 @@ class Command:
 def measured_updraft_mps(st: VehicleState, airspeed_mps: float) -> float:
     """The air mass's own climb rate: the climb over the ground less the climb through the
     air at ``airspeed_mps``, h_dot - V sin(theta - alpha)."""
-    return st.climb_rate_mps - airspeed_mps * math.sin(st.pitch_rad - st.alpha_rad)
+    return measured_updraft_of(st.climb_rate_mps, st.pitch_rad, st.alpha_rad, airspeed_mps)  # type: ignore[no-any-return]
+
+
+@kernel
+def measured_updraft_of(climb_rate: float, pitch: float, alpha: float, airspeed: float) -> float:
+    """:func:`measured_updraft_mps` over scalars (a kernel)."""
+    return climb_rate - airspeed * math.sin(pitch - alpha)
