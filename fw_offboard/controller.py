@@ -14,6 +14,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numpy as np
+
 from fw_offboard.airframe import estimate_of, stall_speed_mps
 from fw_offboard.config import Config
 from fw_offboard.controller_core import (
@@ -23,15 +25,25 @@ from fw_offboard.controller_core import (
     controller_done,
     controller_start,
     controller_step,
+    decision_words,
     new_memory,
     state_tuple,
     tables,
-    why_words,
 )
 from fw_offboard.guidance import GlidePath
 from fw_offboard.records import LawRecord, Phase
 from fw_offboard.reference import Speeds
 from fw_offboard.state import Command, VehicleState
+
+#: The constants array and the law, gain, outer-loop, phase and approach-check tuples.
+KernelTables = tuple[
+    np.ndarray,
+    tuple[float, ...],
+    tuple[float, ...],
+    tuple[float, ...],
+    tuple[float, ...],
+    tuple[float, ...],
+]
 
 
 @dataclass(frozen=True, slots=True)
@@ -97,11 +109,21 @@ class UnifiedController:
         approach was abandoned and the aircraft has held for the hold time)."""
         return bool(controller_done(self._mem, self._konst))
 
+    @property
+    def memory(self) -> np.ndarray:
+        """The compiled step's memory (:class:`~fw_offboard.controller_core.Mem`), live."""
+        return self._mem
+
+    @property
+    def kernel_tables(self) -> KernelTables:
+        """What :func:`~fw_offboard.controller_core.controller_step` takes after the memory
+        and the state: the constants array, then the component kernels' tuples."""
+        return (self._konst, *self._tables)
+
     def _put_in_words(self) -> None:
         m = self._mem
-        kind = int(m[Mem.WHY_KIND])
-        why = why_words(self.cfg, kind, m[Mem.WHY_CODE], m[Mem.WHY_A], m[Mem.WHY_B], m[Mem.WHY_C])
-        if kind == WHY_TAKEOFF:
+        why = decision_words(self.cfg, m)
+        if int(m[Mem.WHY_KIND]) == WHY_TAKEOFF:
             self.abort_reason = f"rejected take-off: {why}"
             return
         self.go_arounds.append(why)

@@ -198,9 +198,10 @@ class Mem(IntEnum):
     WHY_A = 53
     WHY_B = 54
     WHY_C = 55
+    DECISIONS = 56  # decisions taken so far (the WHY_* slots hold the last)
 
 
-MEM_SIZE = 56
+MEM_SIZE = 57
 #: The first phases as plain numbers (a kernel stores an IntEnum member only as an int).
 _TAXI, _APPROACH = int(Phase.TAXI), int(Phase.APPROACH)
 PATH_SLOTS = 8
@@ -446,6 +447,7 @@ def _sigma_vertical(mem, K):
 
 @kernel
 def _why(mem, kind, code, a, b, c):
+    mem[Mem.DECISIONS] += 1.0
     mem[Mem.WHY_KIND] = kind
     mem[Mem.WHY_CODE] = code
     mem[Mem.WHY_A] = a
@@ -797,7 +799,7 @@ def controller_step(mem, st, K, A, G, R, L, chk):
     limit, the law's tau, saturated; phase, phase changed, a decision taken) (a kernel).
     """
     dt_s = 0.0
-    mem[Mem.WHY_KIND] = WHY_NONE
+    decisions = mem[Mem.DECISIONS]
     if mem[Mem.HELD] > 0.0:
         dt_s = py_max(st[_T] - mem[Mem.HELD_T], 0.0) * 1e-6
         mem[Mem.U_D] = mem[Mem.HS_U] + mem[Mem.HS_UD] * dt_s
@@ -895,7 +897,7 @@ def controller_step(mem, st, K, A, G, R, L, chk):
         saturated,
         int(phase),
         changed,
-        mem[Mem.WHY_KIND] != WHY_NONE,
+        mem[Mem.DECISIONS] != decisions,
     )
 
 
@@ -904,12 +906,14 @@ def new_memory() -> np.ndarray:
     return np.zeros(MEM_SIZE)
 
 
-def why_words(cfg: Config, kind: int, code: float, a: float, b: float, c: float) -> str:
-    """A decision of :func:`controller_step` (``Mem.WHY_*``) in words."""
+def decision_words(cfg: Config, mem: np.ndarray) -> str:
+    """The last decision :func:`controller_step` took (``Mem.WHY_*`` in ``mem``) in words."""
+    kind, code = int(mem[Mem.WHY_KIND]), int(mem[Mem.WHY_CODE])
+    a, b, c = float(mem[Mem.WHY_A]), float(mem[Mem.WHY_B]), float(mem[Mem.WHY_C])
     if kind == WHY_TAKEOFF:
-        return takeoff_reason(int(code), a, b, c) or ""
+        return takeoff_reason(code, a, b, c) or ""
     if kind == WHY_ROUGH:
         return rough_reason(a, cfg.phases.gust_sigma_factor, b, c)
     if kind == WHY_HEADWAY:
         return f"no headway ({a:.2f} m/s over the ground)"
-    return unstable_reason(int(code), a, b) or ""
+    return unstable_reason(code, a, b) or ""

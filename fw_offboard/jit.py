@@ -71,6 +71,9 @@ def _pow_symbol() -> str:
 #: know (glibc's alias ``powf64``), so ``pow(x, 2.0)`` is not folded into ``x * x``, which
 #: differs from libm's pow in the last bit for about 1 argument in 1,300. Where the alias
 #: is missing (not glibc) it is ``pow``, and such a square may differ in that last bit.
-py_pow = numba.types.ExternalFunction(
-    _pow_symbol(), numba.types.float64(numba.types.float64, numba.types.float64)
+py_pow = cast(
+    Callable[[float, float], float],
+    numba.types.ExternalFunction(
+        _pow_symbol(), numba.types.float64(numba.types.float64, numba.types.float64)
+    ),
 )

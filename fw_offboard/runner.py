@@ -159,7 +159,18 @@ def run(
             if log is not None:
                 log.event(e)
     summary.go_arounds = len(controller.go_arounds)
-    result = summary.result(clock() - wall0, completed=completed, end_reason=reason)
+    return judged_run(summary, cfg, clock() - wall0, steps, completed, reason)
+
+
+def judged_run(
+    summary: SummaryBuilder, cfg: Config, wall_s: float, steps: int, completed: bool, reason: str
+) -> RunResult:
+    """The finished run: ``summary``'s figures judged, and why it ended.
+
+    A scenario flown to its end whose verdict is not ``success`` ends with
+    ``"<scenario> ended: <verdict>"`` (module notes).
+    """
+    result = summary.result(wall_s, completed=completed, end_reason=reason)
     if completed and result.verdict != "success":  # "complete" would read as a success
         why = f"{cfg.scenario.name} ended: {result.verdict}"  # the verdict line says why
         result = replace(result, end_reason=why)

@@ -62,20 +62,35 @@ def _w_system(t_w: float, t_q: float) -> np.ndarray:
 
 
 @kernel
-def _matmul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+def _matmul_into(a: np.ndarray, b: np.ndarray, out: np.ndarray) -> None:
+    """``out = a @ b``, summed over k in order (no allocation: the step's scratch). Terms
+    of a zero ``a[i, k]`` are skipped: they add a zero, which leaves every sum as it is (a
+    zero sum may keep the other sign; the matrices here are half zeros)."""
     n, m, p = a.shape[0], a.shape[1], b.shape[1]
-    out = np.zeros((n, p))
+    for i in range(n):
+        for j in range(p):
+            out[i, j] = 0.0
     for i in range(n):
         for k in range(m):
             aik = a[i, k]
+            if aik == 0.0:
+                continue
             for j in range(p):
                 out[i, j] += aik * b[k, j]
-    return out
 
 
 @kernel
-def _expm(m: np.ndarray) -> np.ndarray:
-    """Matrix exponential by scaling and squaring a Taylor series."""
+def _eye_into(out: np.ndarray) -> None:
+    n = out.shape[0]
+    for i in range(n):
+        for j in range(n):
+            out[i, j] = 1.0 if i == j else 0.0
+
+
+@kernel
+def _expm_into(m: np.ndarray, out: np.ndarray, term: np.ndarray, tmp: np.ndarray) -> None:
+    """``out`` = the matrix exponential of ``m``, by scaling and squaring a Taylor series;
+    ``term`` and ``tmp`` are scratch of the same shape (``m`` is scaled in place)."""
     n = m.shape[0]
     norm = 0.0
     for i in range(n):
@@ -84,43 +99,69 @@ def _expm(m: np.ndarray) -> np.ndarray:
             row += abs(m[i, j])
         norm = max(norm, row)
     s = max(0, math.ceil(math.log2(norm / 0.25))) if norm > 0.25 else 0
-    a = m / (2.0**s)
-    out = np.eye(n)
-    term = np.eye(n)
+    scale = 2.0**s
+    for i in range(n):
+        for j in range(n):
+            m[i, j] = m[i, j] / scale
+    _eye_into(out)
+    _eye_into(term)
     for k in range(1, _TAYLOR_TERMS + 1):
-        term = _matmul(term, a) / k
-        out = out + term
+        _matmul_into(term, m, tmp)
+        for i in range(n):
+            for j in range(n):
+                term[i, j] = tmp[i, j] / k
+                out[i, j] = out[i, j] + term[i, j]
     for _ in range(s):
-        out = _matmul(out, out)
-    return out
+        _matmul_into(out, out, tmp)
+        out[:, :] = tmp
 
 
 @kernel
-def _discretise(A: np.ndarray, b0: float, dt_s: float) -> tuple[np.ndarray, np.ndarray]:
-    """Exact transition and noise covariance of dx = A x dt + B dW over ``dt_s`` (Van Loan);
-    B = [b0, 0, 0]."""
+def _discretise_into(
+    A: np.ndarray, b0: float, dt_s: float, scratch: np.ndarray, phi: np.ndarray, q: np.ndarray
+) -> None:
+    """Exact transition ``phi`` and noise covariance ``q`` of dx = A x dt + B dW over
+    ``dt_s`` (Van Loan); B = [b0, 0, 0]; ``scratch`` is (4, 6, 6)."""
     n = A.shape[0]
-    m = np.zeros((2 * n, 2 * n))
-    m[:n, :n] = -A * dt_s
+    m, e, term, tmp = scratch[0], scratch[1], scratch[2], scratch[3]
+    for i in range(2 * n):
+        for j in range(2 * n):
+            m[i, j] = 0.0
+    for i in range(n):
+        for j in range(n):
+            m[i, j] = -A[i, j] * dt_s
+            m[n + i, n + j] = A[j, i] * dt_s
     m[0, n] = b0 * b0 * dt_s
-    m[n:, n:] = A.T * dt_s
-    e = _expm(m)
-    phi = e[n:, n:].T.copy()
-    q = _matmul(phi, e[:n, n:].copy())
-    return phi, 0.5 * (q + q.T)
+    _expm_into(m, e, term, tmp)
+    for i in range(n):
+        for j in range(n):
+            phi[i, j] = e[n + j, n + i]
+    # q = phi @ e[:n, n:], symmetrised
+    for i in range(n):
+        for j in range(n):
+            tmp[i, j] = 0.0
+    for i in range(n):
+        for k in range(n):
+            aik = phi[i, k]
+            for j in range(n):
+                tmp[i, j] += aik * e[k, n + j]
+    for i in range(n):
+        for j in range(n):
+            q[i, j] = 0.5 * (tmp[i, j] + tmp[j, i])
 
 
 @kernel
-def _cholesky3(c: np.ndarray) -> np.ndarray:
-    """Lower Cholesky factor of a 3x3 positive definite matrix."""
-    L = np.zeros((3, 3))
+def _cholesky3_into(c: np.ndarray, L: np.ndarray) -> None:
+    """Lower Cholesky factor of a 3x3 positive definite matrix into ``L``."""
+    for i in range(3):
+        for j in range(3):
+            L[i, j] = 0.0
     for i in range(3):
         for j in range(i + 1):
             s = c[i, j]
             for k in range(j):
                 s -= L[i, k] * L[j, k]
             L[i, j] = math.sqrt(s) if i == j else s / L[j, j]
-    return L
 
 
 @kernel
@@ -140,13 +181,20 @@ def dryden_step(
     ``x_u`` (n,), ``x_w`` (n, 3) unit-variance states; ``z`` (n, 4) standard normals;
     ``out`` (n, 3).
     """
+    scratch = np.empty((4, 6, 6))
+    phi, q, L = np.empty((3, 3)), np.empty((3, 3)), np.empty((3, 3))
+    x = np.empty(3)
     for i in range(x_u.shape[0]):
         t_u, t_w, t_q, k = _times(alt_m[i], airspeed_mps[i], span_m)
         a_u = math.exp(-dt_s / t_u)  # exact for the first-order u filter
         x_u[i] = a_u * x_u[i] + math.sqrt(1.0 - a_u * a_u) * z[i, 0]
-        phi, q = _discretise(_w_system(t_w, t_q), math.sqrt(1.0 / t_w), dt_s)
-        L = _cholesky3(q + 1e-15 * np.eye(3))
-        x = x_w[i].copy()
+        _discretise_into(_w_system(t_w, t_q), math.sqrt(1.0 / t_w), dt_s, scratch, phi, q)
+        for r in range(3):  # q + 1e-15 I, as it was written with arrays
+            for c in range(3):
+                q[r, c] = q[r, c] + (1e-15 if r == c else 0.0)
+        _cholesky3_into(q, L)
+        for r in range(3):
+            x[r] = x_w[i, r]
         for r in range(3):
             acc = 0.0
             for j in range(3):

@@ -24,6 +24,7 @@ import numpy as np
 
 from fw_offboard.airframe import stall_speed_mps
 from fw_offboard.config import Airframe, Config, Environment, trigger_time_s
+from fw_offboard.jit import kernel, py_max
 from sim_plant.constants import FT_M
 from sim_plant.dynamics import WindSample
 
@@ -43,17 +44,29 @@ NORMALS_BLOCK = 512
 
 def mean_headwind_mps(env: Environment, alt_m: float) -> float:
     """The mean wind at height ``alt_m`` (uniform, or the log profile through 20 ft)."""
-    if env.wind_profile == "uniform" or env.headwind_mps == 0.0:
-        return env.headwind_mps
-    h = max(alt_m, H_PROFILE_MIN_M)
-    return env.headwind_mps * math.log(h / Z0_M) / math.log(H20_M / Z0_M)
+    return mean_headwind_of(env.headwind_mps, env.wind_profile == "log", alt_m)  # type: ignore[no-any-return]
+
+
+@kernel
+def mean_headwind_of(headwind_mps: float, log_profile: bool, alt_m: float) -> float:
+    """:func:`mean_headwind_mps` of the wind at 20 ft and the profile (a kernel)."""
+    if not log_profile or headwind_mps == 0.0:
+        return headwind_mps
+    h = py_max(alt_m, H_PROFILE_MIN_M)
+    return headwind_mps * math.log(h / Z0_M) / math.log(H20_M / Z0_M)
 
 
 def gust_value(t_since_s: float, length_s: float, shape: str) -> float:
     """The 1-cosine gust's fraction of its amplitude ``t_since_s`` after it starts."""
+    return gust_value_of(t_since_s, length_s, shape == "hold")  # type: ignore[no-any-return]
+
+
+@kernel
+def gust_value_of(t_since_s: float, length_s: float, hold: bool) -> float:
+    """:func:`gust_value`, ``hold`` for the shape that builds up and stays (a kernel)."""
     if t_since_s <= 0.0:
         return 0.0
-    if shape == "hold" and t_since_s >= length_s:
+    if hold and t_since_s >= length_s:
         return 1.0
     if t_since_s >= 2.0 * length_s:
         return 0.0

@@ -1,9 +1,12 @@
-"""A batch of runs, flown one after the other through the single-flight path.
+"""A batch of runs, flown one after the other.
 
-One run is ``runner.run(cfg, with_faults(EmbeddedLink(cfg), cfg))``, the same call
-``fw-offboard sim`` makes (link faults included), so a campaign row and its ``replay`` are
-the same flight by construction. A batch (never one run per task) is what the executors
-hand to a worker process or a Dask worker.
+One run is ``runner.run(cfg, with_faults(EmbeddedLink(cfg), cfg))``, the call
+``fw-offboard sim`` makes (link faults included), or, where it flies the same flight (no
+sensor errors, no link faults), :func:`~fw_offboard.links.embedded_batch.fly_compiled`: the
+same loop and kernels compiled into one, whose summary equals the single flight's bit for
+bit (``tests/test_embedded_batch.py``). So a campaign row and its ``replay`` (always the
+single flight, with logs) are the same flight. A batch (never one run per task) is what the
+executors hand to a worker process or a Dask worker.
 """
 
 from __future__ import annotations
@@ -88,11 +91,14 @@ def fly_run(spec: CampaignSpec, k: int, base: Any = None) -> tuple[dict[str, Any
         The campaign's base config, when already built.
     """
     from fw_offboard.links.embedded import EmbeddedLink
+    from fw_offboard.links.embedded_batch import compiled, fly_compiled
     from fw_offboard.links.faults import with_faults
     from fw_offboard.runner import run
 
     cfg, values = run_config(spec, k, base)
-    result = run(cfg, with_faults(EmbeddedLink(cfg), cfg))
+    # where it is the same flight, the loop compiled (bit for bit the same summary)
+    fly = fly_compiled if compiled(cfg) else lambda c: run(c, with_faults(EmbeddedLink(c), c))
+    result = fly(cfg)
     fig = figures(result.summary)
     if fig.get("end_reason") == "interrupted":
         raise InterruptedRun(f"run {k} interrupted")
