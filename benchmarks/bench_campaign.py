@@ -6,11 +6,13 @@ in this process (the scalar loop). Reported: runs/s, aggregate x real time, peak
 (this process and the worker processes, ``resource.getrusage``), the per-core ratio to the
 scalar loop, and with ``--scaling`` the same for N = 1, 100, 1000.
 
-This tool flies each mission through the single-flight path; it has no batch engine, so it
-scales with cores, not with N: issue 10's target (10,000 missions in 120 s on 2 cores) is
-not expected to be met by it.
+The campaign flies these missions through the compiled mission
+(``fw_offboard.links.embedded_batch``: no sensor errors, no link faults here); the scalar
+loop is the single flight, ``runner.run(cfg, EmbeddedLink(cfg))``, whose summary the
+compiled mission equals bit for bit.
 
-Run: ``python benchmarks/bench_campaign.py [--n 200] [--workers K] [--scaling]``.
+Run: ``python benchmarks/bench_campaign.py [--n 200] [--workers K] [--scaling]``
+(``--scaling``: N = 1, 100, 1000 and 10,000 as well).
 """
 
 from __future__ import annotations
@@ -22,10 +24,12 @@ import tempfile
 import time
 from pathlib import Path
 
-from fw_offboard.campaign.batches import fly_run
+from fw_offboard.campaign.draws import run_config
 from fw_offboard.campaign.driver import Execution, run_campaign
 from fw_offboard.campaign.executors import default_workers
 from fw_offboard.campaign.spec import base_config, parse_spec
+from fw_offboard.links.embedded import EmbeddedLink
+from fw_offboard.runner import run
 
 SPEC = {
     "campaign": {"name": "bench", "scenario": "mission", "seed": 10},
@@ -59,14 +63,15 @@ def campaign(n: int, workers: int, tmp: Path) -> dict[str, float]:
 
 
 def scalar(n: int) -> dict[str, float]:
-    """The first ``n`` of the same missions flown one by one in this process."""
+    """The first ``n`` of the same missions flown one by one in this process, by the single
+    flight (the runner loop over the embedded link)."""
     spec = parse_spec(SPEC, n=n)
     base = base_config(spec)
     t0 = time.perf_counter()
     sim = 0.0
     for k in range(n):
-        row, _ = fly_run(spec, k, base)
-        sim += float(row["sim_time_s"])
+        cfg, _ = run_config(spec, k, base)
+        sim += run(cfg, EmbeddedLink(cfg)).summary.sim_time_s
     wall = time.perf_counter() - t0
     return {"n": n, "wall_s": wall, "runs_per_s": n / wall, "x_real_time": sim / wall}
 
@@ -83,7 +88,7 @@ def main() -> int:
     ap.add_argument("--n", type=int, default=200, help="missions in the campaign")
     ap.add_argument("--workers", type=int, default=default_workers())
     ap.add_argument("--sample", type=int, default=10, help="missions of the scalar loop")
-    ap.add_argument("--scaling", action="store_true", help="also N = 1, 100, 1000")
+    ap.add_argument("--scaling", action="store_true", help="also N = 1, 100, 1000, 10000")
     args = ap.parse_args()
     print(f"dispersed demo missions, {args.workers} worker processes")
     # not timed: a first run in a fresh checkout compiles the numba kernels (cached on disk)
@@ -95,7 +100,7 @@ def main() -> int:
     print(_line("scalar loop (1 core)", ref))
     with tempfile.TemporaryDirectory() as d:
         tmp = Path(d)
-        sizes = sorted({1, 100, 1000, args.n}) if args.scaling else [args.n]
+        sizes = sorted({1, 100, 1000, 10_000, args.n}) if args.scaling else [args.n]
         results = {n: campaign(n, args.workers, tmp) for n in sizes}
     for n in sizes:
         print(_line("campaign", results[n]))
