@@ -11,7 +11,10 @@ frozen-field assumption needs airspeed: below :data:`MIN_TURBULENCE_AIRSPEED_MPS
 is used.
 
 The step is one compiled kernel (:func:`dryden_step`) looping over aircraft, each with its
-own discretisation, so an aircraft's gusts do not depend on the others in its batch.
+own discretisation, so an aircraft's gusts do not depend on the others in its batch. It
+allocates nothing per aircraft, and its matrix products skip the terms of zero entries
+(the Van Loan matrix is half zeros): a sum with a zero term left out is the same sum, so
+this changes no nonzero number the filter computes (at most the sign of a zero).
 """
 
 from __future__ import annotations
@@ -88,9 +91,37 @@ def _eye_into(out: np.ndarray) -> None:
 
 
 @kernel
-def _expm_into(m: np.ndarray, out: np.ndarray, term: np.ndarray, tmp: np.ndarray) -> None:
+def _matmul_sparse_into(
+    a: np.ndarray, b: np.ndarray, cols: np.ndarray, ncols: np.ndarray, out: np.ndarray
+) -> None:
+    """``out = a @ b`` over ``b``'s nonzeros only (row k's columns ``cols[k, :ncols[k]]``):
+    every sum keeps its terms in the order of k, without the zero ones (module notes)."""
+    n, m = a.shape[0], a.shape[1]
+    for i in range(n):
+        for j in range(b.shape[1]):
+            out[i, j] = 0.0
+    for i in range(n):
+        for k in range(m):
+            aik = a[i, k]
+            if aik == 0.0:
+                continue
+            for t in range(ncols[k]):
+                j = cols[k, t]
+                out[i, j] += aik * b[k, j]
+
+
+@kernel
+def _expm_into(
+    m: np.ndarray,
+    out: np.ndarray,
+    term: np.ndarray,
+    tmp: np.ndarray,
+    cols: np.ndarray,
+    ncols: np.ndarray,
+) -> None:
     """``out`` = the matrix exponential of ``m``, by scaling and squaring a Taylor series;
-    ``term`` and ``tmp`` are scratch of the same shape (``m`` is scaled in place)."""
+    ``term`` and ``tmp`` are scratch of the same shape, ``cols`` (n, n) and ``ncols`` (n,)
+    integer scratch (``m`` is scaled in place)."""
     n = m.shape[0]
     norm = 0.0
     for i in range(n):
@@ -101,12 +132,16 @@ def _expm_into(m: np.ndarray, out: np.ndarray, term: np.ndarray, tmp: np.ndarray
     s = max(0, math.ceil(math.log2(norm / 0.25))) if norm > 0.25 else 0
     scale = 2.0**s
     for i in range(n):
+        ncols[i] = 0
         for j in range(n):
             m[i, j] = m[i, j] / scale
+            if m[i, j] != 0.0:
+                cols[i, ncols[i]] = j
+                ncols[i] += 1
     _eye_into(out)
     _eye_into(term)
     for k in range(1, _TAYLOR_TERMS + 1):
-        _matmul_into(term, m, tmp)
+        _matmul_sparse_into(term, m, cols, ncols, tmp)
         for i in range(n):
             for j in range(n):
                 term[i, j] = tmp[i, j] / k
@@ -118,10 +153,16 @@ def _expm_into(m: np.ndarray, out: np.ndarray, term: np.ndarray, tmp: np.ndarray
 
 @kernel
 def _discretise_into(
-    A: np.ndarray, b0: float, dt_s: float, scratch: np.ndarray, phi: np.ndarray, q: np.ndarray
+    A: np.ndarray,
+    b0: float,
+    dt_s: float,
+    scratch: np.ndarray,
+    cols: np.ndarray,
+    phi: np.ndarray,
+    q: np.ndarray,
 ) -> None:
     """Exact transition ``phi`` and noise covariance ``q`` of dx = A x dt + B dW over
-    ``dt_s`` (Van Loan); B = [b0, 0, 0]; ``scratch`` is (4, 6, 6)."""
+    ``dt_s`` (Van Loan); B = [b0, 0, 0]; ``scratch`` is (4, 6, 6), ``cols`` (7, 6) integers."""
     n = A.shape[0]
     m, e, term, tmp = scratch[0], scratch[1], scratch[2], scratch[3]
     for i in range(2 * n):
@@ -132,7 +173,7 @@ def _discretise_into(
             m[i, j] = -A[i, j] * dt_s
             m[n + i, n + j] = A[j, i] * dt_s
     m[0, n] = b0 * b0 * dt_s
-    _expm_into(m, e, term, tmp)
+    _expm_into(m, e, term, tmp, cols[: 2 * n], cols[2 * n])
     for i in range(n):
         for j in range(n):
             phi[i, j] = e[n + j, n + i]
@@ -182,13 +223,14 @@ def dryden_step(
     ``out`` (n, 3).
     """
     scratch = np.empty((4, 6, 6))
+    cols = np.empty((7, 6), dtype=np.int64)
     phi, q, L = np.empty((3, 3)), np.empty((3, 3)), np.empty((3, 3))
     x = np.empty(3)
     for i in range(x_u.shape[0]):
         t_u, t_w, t_q, k = _times(alt_m[i], airspeed_mps[i], span_m)
         a_u = math.exp(-dt_s / t_u)  # exact for the first-order u filter
         x_u[i] = a_u * x_u[i] + math.sqrt(1.0 - a_u * a_u) * z[i, 0]
-        _discretise_into(_w_system(t_w, t_q), math.sqrt(1.0 / t_w), dt_s, scratch, phi, q)
+        _discretise_into(_w_system(t_w, t_q), math.sqrt(1.0 / t_w), dt_s, scratch, cols, phi, q)
         for r in range(3):  # q + 1e-15 I, as it was written with arrays
             for c in range(3):
                 q[r, c] = q[r, c] + (1e-15 if r == c else 0.0)
