@@ -13,9 +13,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, fields
+from enum import IntEnum
 
-from fw_offboard.airframe import estimate_of, is_stalled, stall_speed_mps, truth_of
+import numpy as np
+
+from fw_offboard.airframe import estimate_of, stall_alphas, stall_speed_mps, truth_of
 from fw_offboard.config import Config
+from fw_offboard.jit import kernel, py_max
 from fw_offboard.records import ContactEvent, LawRecord, Phase, PlantRecord
 from fw_offboard.state import VehicleState
 from fw_offboard.verdict import Criterion, VerdictName, judged
@@ -29,6 +33,84 @@ LANDING_ARM_HEIGHT_M = 3.0
 HOLD_REACHED_M = 0.05
 #: The law phases in which a touchdown is the landing.
 LANDING_PHASES = (Phase.APPROACH, Phase.FLARE)
+
+
+class Acc(IntEnum):
+    """Indices of a summary's running figures (:attr:`SummaryBuilder.acc`)."""
+
+    N = 0  # law records taken
+    SQ1 = 1  # sums of e1^2, e2^2, e3^2
+    SQ2 = 2
+    SQ3 = 3
+    SATURATED_S = 4
+    MAX_PITCH_GROUND = 5
+    STALL = 6
+    HAS_T = 7  # a record was taken: FIRST_T and LAST_T hold
+    FIRST_T = 8
+    LAST_T = 9
+    HOLD_ARMED = 10
+    HOLD_HAS = 11  # HOLD_MAX holds
+    HOLD_MAX = 12
+    ARMED_HAS = 13  # the landing touchdown is armed since ARMED_T
+    ARMED_T = 14
+
+
+ACC_SIZE = 15
+
+
+@kernel
+def observe_of(
+    acc,
+    t_us,
+    on_ground,
+    pitch,
+    alpha,
+    alt,
+    has_law,
+    phase,
+    e1,
+    e2,
+    e3,
+    saturated,
+    measured_alt,
+    target_alt,
+    stall_a,
+):
+    """:meth:`SummaryBuilder.observe` on its running figures ``acc`` (:class:`Acc`): one
+    step's truth (``on_ground``, ``pitch``, ``alpha``, ``alt``: the plant record's, or the
+    measured state's), its law record (``has_law``; ``phase`` ... ``saturated``), the
+    measured altitude and the stall angles of the truth (a kernel)."""
+    dt = (t_us - acc[Acc.LAST_T]) * 1e-6 if acc[Acc.HAS_T] > 0.0 else 0.0
+    if acc[Acc.HAS_T] == 0.0:
+        acc[Acc.HAS_T], acc[Acc.FIRST_T] = 1.0, t_us
+    acc[Acc.LAST_T] = t_us
+    if on_ground:
+        acc[Acc.MAX_PITCH_GROUND] = py_max(acc[Acc.MAX_PITCH_GROUND], pitch)
+    elif not stall_a[0] <= alpha <= stall_a[1]:
+        acc[Acc.STALL] = 1.0
+    if acc[Acc.ARMED_HAS] == 0.0 and not on_ground:
+        # without a phase (the plant side), the height says it
+        landing = (
+            phase == Phase.APPROACH or phase == Phase.FLARE
+            if has_law
+            else alt >= LANDING_ARM_HEIGHT_M
+        )
+        if landing:
+            acc[Acc.ARMED_HAS], acc[Acc.ARMED_T] = 1.0, t_us
+    if has_law:
+        acc[Acc.N] += 1.0
+        acc[Acc.SQ1] += e1 * e1
+        acc[Acc.SQ2] += e2 * e2
+        acc[Acc.SQ3] += e3 * e3
+        if saturated:
+            acc[Acc.SATURATED_S] += dt
+        if phase == Phase.ALTITUDE_HOLD:
+            err = measured_alt - target_alt
+            if err >= -HOLD_REACHED_M:
+                acc[Acc.HOLD_ARMED] = 1.0
+            if acc[Acc.HOLD_ARMED] > 0.0:
+                acc[Acc.HOLD_MAX] = py_max(acc[Acc.HOLD_MAX], abs(err))
+                acc[Acc.HOLD_HAS] = 1.0
 
 
 @dataclass(frozen=True, slots=True)
@@ -251,63 +333,64 @@ class SummaryBuilder:
     def __init__(self, cfg: Config) -> None:
         self.cfg = cfg
         self.truth = truth_of(cfg.airframe, cfg.truth)
-        self.n = 0
-        self.sq = [0.0, 0.0, 0.0]
-        self.saturated_s = 0.0
-        self.max_pitch_ground = 0.0
-        self.stall = False
+        t = self.truth
+        self._stall_a = stall_alphas(t.cl0, t.cl_alpha_per_rad, t.cl_max)
+        self._target_alt_m = cfg.scenario.target_alt_m
+        #: The running figures (:class:`Acc`), which :func:`observe_of` keeps.
+        self.acc = np.zeros(ACC_SIZE)
         self.contacts: list[ContactEvent] = []
-        self.last_t: int | None = None
-        self.first_t: int | None = None
         self.last: VehicleState | None = None
-        self.hold_err_max: float | None = None
-        self._hold_armed = False
         self.planned_touchdown_x_m: float | None = None
         self.first_planned_touchdown_x_m: float | None = None
         self.go_arounds = 0
-        #: When the aircraft was first airborne in a landing phase (module notes), us.
-        self.landing_armed_us: int | None = None
         self._on_ground: bool | None = None
         self._sample_t: int | None = None
         #: Telemetry: the gap before each sample whose contact flag changed, by timestamp.
         self._transition_gap_us: dict[int, int] = {}
 
+    @property
+    def stall(self) -> bool:
+        """Alpha went past a stall angle of the truth in the air."""
+        return bool(self.acc[Acc.STALL])
+
+    @property
+    def landing_armed_us(self) -> int | None:
+        """When the aircraft was first airborne in a landing phase (module notes), us."""
+        return int(self.acc[Acc.ARMED_T]) if self.acc[Acc.ARMED_HAS] else None
+
     def observe(self, st: VehicleState, law: LawRecord | None, plant: PlantRecord | None) -> None:
         """Take one control step's records."""
         t = st.timestamp_us
-        if self.first_t is None:
-            self.first_t = t
-        dt = 0.0 if self.last_t is None else (t - self.last_t) * 1e-6
-        self.last_t, self.last = t, st
-        on_ground = bool(plant.on_ground) if plant else st.on_ground
-        pitch = plant.pitch_rad if plant else st.pitch_rad
-        alpha = plant.alpha_rad if plant else st.alpha_rad
-        if on_ground:
-            self.max_pitch_ground = max(self.max_pitch_ground, pitch)
-        elif is_stalled(alpha, self.truth):
-            self.stall = True
-        self._arm_landing(t, on_ground, plant.alt_m if plant else st.alt_m, law)
+        self.last = st
+        if plant is not None:
+            on_ground, pitch = bool(plant.on_ground), plant.pitch_rad
+            alpha, alt = plant.alpha_rad, plant.alt_m
+        else:
+            on_ground, pitch, alpha, alt = st.on_ground, st.pitch_rad, st.alpha_rad, st.alt_m
+        if law is None:
+            has_law, phase, e1, e2, e3, saturated = False, -1, 0.0, 0.0, 0.0, False
+        else:
+            has_law, phase, e1, e2, e3 = True, law.phase, law.e1, law.e2, law.e3
+            saturated = bool(law.thrust_saturated)
+        observe_of(
+            self.acc,
+            float(t),
+            on_ground,
+            pitch,
+            alpha,
+            alt,
+            has_law,
+            phase,
+            e1,
+            e2,
+            e3,
+            saturated,
+            st.alt_m,
+            self._target_alt_m,
+            self._stall_a,
+        )
         if plant is None:
             self._sample(t, on_ground)
-        if law is not None:
-            self.n += 1
-            self.sq[0] += law.e1 * law.e1
-            self.sq[1] += law.e2 * law.e2
-            self.sq[2] += law.e3 * law.e3
-            if law.thrust_saturated:
-                self.saturated_s += dt
-            if law.phase == Phase.ALTITUDE_HOLD:
-                err = st.alt_m - self.cfg.scenario.target_alt_m
-                self._hold_armed = self._hold_armed or err >= -HOLD_REACHED_M
-                if self._hold_armed:
-                    self.hold_err_max = max(self.hold_err_max or 0.0, abs(err))
-
-    def _arm_landing(self, t: int, on_ground: bool, alt_m: float, law: LawRecord | None) -> None:
-        if self.landing_armed_us is not None or on_ground:
-            return
-        # without a phase (the plant side), the height says it
-        if law.phase in LANDING_PHASES if law is not None else alt_m >= LANDING_ARM_HEIGHT_M:
-            self.landing_armed_us = t
 
     def _sample(self, t: int, on_ground: bool) -> None:
         # a link may hand the same telemetry sample over again: gaps are between new ones
@@ -366,10 +449,15 @@ class SummaryBuilder:
                 and e.timestamp > first_lift.timestamp
                 and (end is None or e.timestamp < end)
             )
+        acc = self.acc
         last = self.last
-        t0 = self.first_t or 0
-        sim_time = ((self.last_t or 0) - t0) * 1e-6
-        rms = [math.sqrt(s / self.n) if self.n else None for s in self.sq]
+        t0 = int(acc[Acc.FIRST_T]) if acc[Acc.HAS_T] else 0
+        sim_time = (int(acc[Acc.LAST_T]) - t0) * 1e-6 if acc[Acc.HAS_T] else 0.0
+        n = int(acc[Acc.N])
+        sq = (float(acc[Acc.SQ1]), float(acc[Acc.SQ2]), float(acc[Acc.SQ3]))
+        rms = [math.sqrt(s / n) if n else None for s in sq]
+        max_pitch_ground = float(acc[Acc.MAX_PITCH_GROUND])
+        hold_err_max = float(acc[Acc.HOLD_MAX]) if acc[Acc.HOLD_HAS] else None
         final_x = last.x_m if last else None
         runway_end = None
         miss = None
@@ -388,11 +476,11 @@ class SummaryBuilder:
             liftoff_time_s=(first_lift.timestamp - t0) * 1e-6 if first_lift else None,
             liftoff_airspeed_mps=first_lift.airspeed_mps if first_lift else None,
             liftoff_distance_m=first_lift.x_m if first_lift else None,
-            max_pitch_on_ground_rad=self.max_pitch_ground,
+            max_pitch_on_ground_rad=max_pitch_ground,
             tail_strike=any(e.kind == "tail_strike" for e in self.contacts)
-            or self.max_pitch_ground >= self.truth.tail_strike_pitch_rad,
+            or max_pitch_ground >= self.truth.tail_strike_pitch_rad,
             stall=self.stall,
-            alt_hold_error_max_m=self.hold_err_max,
+            alt_hold_error_max_m=hold_err_max,
             touchdown_time_s=(first_td.timestamp - t0) * 1e-6 if first_td else None,
             touchdown_sink_mps=first_td.sink_mps if first_td else None,
             touchdown_pitch_rad=first_td.pitch_rad if first_td else None,
@@ -410,7 +498,7 @@ class SummaryBuilder:
                 else None
             ),
             final_speed_mps=last.ground_speed_mps if last else None,
-            thrust_saturated_s=self.saturated_s,
+            thrust_saturated_s=float(acc[Acc.SATURATED_S]),
             rms_e1=rms[0],
             rms_e2=rms[1],
             rms_e3=rms[2],

@@ -35,13 +35,13 @@ from fw_offboard.controller_core import (
     decision_words,
     state_tuple,
 )
-from fw_offboard.jit import kernel, py_max
+from fw_offboard.jit import kernel
 from fw_offboard.links.embedded import EmbeddedLink
 from fw_offboard.links.faults import faults_on
 from fw_offboard.records import ContactEvent, Phase
 from fw_offboard.runner import RunResult, judged_run, run
 from fw_offboard.state import VehicleState
-from fw_offboard.summary import HOLD_REACHED_M, SummaryBuilder
+from fw_offboard.summary import Acc, SummaryBuilder, observe_of
 from fw_offboard.verdict import ABORTED_PREFIX
 from sim_plant.dryden import Dryden, dryden_step
 from sim_plant.dynamics import plant_constants
@@ -56,29 +56,8 @@ MAX_CONTACTS = 4096
 #: Gust start events (``Wind`` tuple): none or a time, rotation speed, a height crossed.
 _GUST_NONE, _GUST_ROTATION, _GUST_HEIGHT = 0, 1, 2
 
-# The summary's running figures (``acc``), as SummaryBuilder keeps them.
-(
-    _N,
-    _SQ1,
-    _SQ2,
-    _SQ3,
-    _SAT_S,
-    _MAX_PITCH_GROUND,
-    _STALL,
-    _LAST_T,
-    _HOLD_ARMED,
-    _HOLD_HAS,
-    _HOLD_MAX,
-    _ARMED_HAS,
-    _ARMED_T,
-    _PLAN_HAS,
-    _PLAN_FIRST,
-    _PLAN_LAST,
-    _STEPS,
-    _DONE,
-    _N_CONTACTS,
-    _ACC_SIZE,
-) = range(20)
+# The run's own figures (``run_acc``); the summary's are SummaryBuilder's (``acc``).
+_PLAN_HAS, _PLAN_FIRST, _PLAN_LAST, _STEPS, _N_CONTACTS, _RUN_ACC_SIZE = range(6)
 #: Why :func:`mission_kernel` returned: the scenario ended, the time ran out, or (the run is
 #: then flown by the single-flight path) the contact list or the turbulence noise ran out.
 ENDED, TIME_LIMIT, CONTACTS_FULL, NOISE_SHORT = 0, 1, 2, 3
@@ -109,13 +88,13 @@ def _any_sigma(cfg: Config) -> bool:
 
 
 @kernel
-def _record_contact(contacts, acc, kind, ts, x, airspeed, pitch, sink):
-    n = int(acc[_N_CONTACTS])
+def _record_contact(contacts, run_acc, kind, ts, x, airspeed, pitch, sink):
+    n = int(run_acc[_N_CONTACTS])
     if n >= contacts.shape[0]:
         return False
     contacts[n, 0], contacts[n, 1], contacts[n, 2] = kind, ts, x
     contacts[n, 3], contacts[n, 4], contacts[n, 5] = airspeed, pitch, sink
-    acc[_N_CONTACTS] = n + 1
+    run_acc[_N_CONTACTS] = n + 1
     return True
 
 
@@ -168,6 +147,7 @@ def mission_kernel(
     z,
     stall_a,
     acc,
+    run_acc,
     contacts,
     last,
 ):
@@ -176,8 +156,9 @@ def mission_kernel(
     ``timing`` is (physics dt s, physics dt us, substeps, max time us, target altitude m);
     ``W`` the wind's numbers and ``gust`` its state; ``x_u``, ``x_w``, ``w20`` the Dryden
     filter (one aircraft) and ``z`` its noise, row 0 first; ``stall_a`` the truth's stall
-    angles. Fills ``acc`` (the summary's running figures), ``contacts`` and ``last`` (the
-    last measured state); returns an ``ENDED``/``TIME_LIMIT``/``CONTACTS_FULL`` code.
+    angles. Fills ``acc`` (:attr:`~fw_offboard.summary.SummaryBuilder.acc`), ``run_acc`` (the
+    plans, steps and contacts counted), ``contacts`` and ``last`` (the last measured state);
+    returns ``ENDED``, ``TIME_LIMIT``, ``CONTACTS_FULL`` or ``NOISE_SHORT``.
     """
     dt_s, dt_us, n_sub, max_us, target_alt = timing
     s = plant0
@@ -212,7 +193,7 @@ def mission_kernel(
         ) = controller_step(mem, st, K, A, G, R, L, chk)
         # the period's record: the truth now, with the forces the command applies from it
         rec_alpha = forces_kernel(s, thrust, tau, False, 0.0, hw, up, qg, P)[1]
-        rec_ground, rec_pitch = s[6], s[4]
+        rec_ground, rec_pitch, rec_alt = s[6], s[4], s[1]
         for i in range(n_sub):
             t0 = t_us
             if W[2] > 0.0 and row >= z.shape[0]:
@@ -228,42 +209,35 @@ def mission_kernel(
             for j in range(n_ev):
                 e = ev[j]
                 ts = t0 + round(e[1] * 1e6)
-                if not _record_contact(contacts, acc, e[0], ts, e[5], e[4], e[3], e[2]):
+                if not _record_contact(contacts, run_acc, e[0], ts, e[5], e[4], e[3], e[2]):
                     return CONTACTS_FULL
             t_us = t0 + dt_us
         # SummaryBuilder.observe, with the plant record
-        t = st[0]
-        dt = 0.0 if acc[_N] == 0.0 else (t - acc[_LAST_T]) * 1e-6
-        acc[_LAST_T] = t
         for k in range(11):
             last[k] = st[k]
-        if rec_ground:
-            acc[_MAX_PITCH_GROUND] = py_max(acc[_MAX_PITCH_GROUND], rec_pitch)
-        elif not stall_a[0] <= rec_alpha <= stall_a[1]:
-            acc[_STALL] = 1.0
-        landing = phase == Phase.APPROACH or phase == Phase.FLARE
-        if acc[_ARMED_HAS] == 0.0 and not rec_ground and landing:
-            acc[_ARMED_HAS], acc[_ARMED_T] = 1.0, t
-        acc[_N] += 1.0
-        acc[_SQ1] += e1 * e1
-        acc[_SQ2] += e2 * e2
-        acc[_SQ3] += e3 * e3
-        if saturated:
-            acc[_SAT_S] += dt
-        if phase == Phase.ALTITUDE_HOLD:
-            err = st[2] - target_alt
-            if err >= -HOLD_REACHED_M:
-                acc[_HOLD_ARMED] = 1.0
-            if acc[_HOLD_ARMED] > 0.0:
-                acc[_HOLD_MAX] = py_max(acc[_HOLD_MAX], abs(err))
-                acc[_HOLD_HAS] = 1.0
+        observe_of(
+            acc,
+            st[0],
+            rec_ground,
+            rec_pitch,
+            rec_alpha,
+            rec_alt,
+            True,
+            phase,
+            e1,
+            e2,
+            e3,
+            saturated,
+            st[2],
+            target_alt,
+            stall_a,
+        )
         if phase == Phase.APPROACH and changed:  # a new approach: its plan
-            if acc[_PLAN_HAS] == 0.0:
-                acc[_PLAN_FIRST] = mem[Mem.PATH + 6]
-            acc[_PLAN_HAS], acc[_PLAN_LAST] = 1.0, mem[Mem.PATH + 6]
-        acc[_STEPS] += 1.0
+            if run_acc[_PLAN_HAS] == 0.0:
+                run_acc[_PLAN_FIRST] = mem[Mem.PATH + 6]
+            run_acc[_PLAN_HAS], run_acc[_PLAN_LAST] = 1.0, mem[Mem.PATH + 6]
+        run_acc[_STEPS] += 1.0
         if controller_done(mem, K):
-            acc[_DONE] = 1.0
             return ENDED
         if st[0] - first_t >= max_us:
             return TIME_LIMIT
@@ -355,13 +329,13 @@ def fly_compiled(cfg: Config, *, clock: Callable[[], float] = time.perf_counter)
         )
         x_u, x_w, w20 = turb.x_u, turb.x_w, turb.w20_mps
         z = rng.standard_normal((steps_max * n_sub, 4))
-    a_neg, a_pos = stall_alphas(af.cl0, af.cl_alpha_per_rad, af.cl_max)
-    acc = np.zeros(_ACC_SIZE)
+    summary = SummaryBuilder(cfg)
+    run_acc = np.zeros(_RUN_ACC_SIZE)
     contacts = np.zeros((MAX_CONTACTS, 6))
     last = np.zeros(11)
     if controller.path is not None:
-        acc[_PLAN_HAS] = 1.0
-        acc[_PLAN_FIRST] = acc[_PLAN_LAST] = controller.path.touchdown_x_m
+        run_acc[_PLAN_HAS] = 1.0
+        run_acc[_PLAN_FIRST] = run_acc[_PLAN_LAST] = controller.path.touchdown_x_m
     timing = (dt_s, float(round(dt_s * 1e6)), n_sub, sc.max_time_s * 1e6, sc.target_alt_m)
     K, A, G, R, L, chk = controller.kernel_tables
     code = mission_kernel(
@@ -382,30 +356,33 @@ def fly_compiled(cfg: Config, *, clock: Callable[[], float] = time.perf_counter)
         x_w,
         w20,
         z,
-        (a_neg, a_pos),
-        acc,
+        stall_alphas(af.cl0, af.cl_alpha_per_rad, af.cl_max),
+        summary.acc,
+        run_acc,
         contacts,
         last,
     )
     if code in (CONTACTS_FULL, NOISE_SHORT):  # past this engine's buffers: the scalar loop
         return run(cfg, EmbeddedLink(cfg), clock=clock)
-    return _judge(cfg, controller, acc, contacts, last, code, clock() - wall0)
+    return _judge(cfg, controller, summary, run_acc, contacts, last, code, clock() - wall0)
 
 
-def _judge(cfg, controller, acc, contacts, last, code, wall_s) -> RunResult:
-    summary = SummaryBuilder(cfg)
-    n = int(acc[_N])
-    summary.n = n
-    summary.sq = [float(acc[_SQ1]), float(acc[_SQ2]), float(acc[_SQ3])]
-    summary.saturated_s = float(acc[_SAT_S])
-    summary.max_pitch_ground = float(acc[_MAX_PITCH_GROUND])
-    summary.stall = bool(acc[_STALL])
+def _judge(
+    cfg: Config,
+    controller: UnifiedController,
+    summary: SummaryBuilder,
+    run_acc: np.ndarray,
+    contacts: np.ndarray,
+    last: np.ndarray,
+    code: int,
+    wall_s: float,
+) -> RunResult:
+    """The run judged as the runner judges it, from what :func:`mission_kernel` kept."""
     summary.contacts = [
         ContactEvent(EVENT_KINDS[int(c[0])], int(c[1]), *(float(v) for v in c[2:]))
-        for c in contacts[: int(acc[_N_CONTACTS])]
+        for c in contacts[: int(run_acc[_N_CONTACTS])]
     ]
-    if n:
-        summary.first_t, summary.last_t = 0, int(acc[_LAST_T])
+    if summary.acc[Acc.HAS_T]:
         x, alt, gs, climb, u, pitch, q, airspeed, alpha = (float(v) for v in last[1:10])
         summary.last = VehicleState(  # w is not kept: no figure reads it
             timestamp_us=int(last[0]),
@@ -421,11 +398,9 @@ def _judge(cfg, controller, acc, contacts, last, code, wall_s) -> RunResult:
             alpha_rad=alpha,
             on_ground=bool(last[10]),
         )
-    summary.hold_err_max = float(acc[_HOLD_MAX]) if acc[_HOLD_HAS] else None
-    summary.landing_armed_us = int(acc[_ARMED_T]) if acc[_ARMED_HAS] else None
-    if acc[_PLAN_HAS]:
-        summary.first_planned_touchdown_x_m = float(acc[_PLAN_FIRST])
-        summary.planned_touchdown_x_m = float(acc[_PLAN_LAST])
+    if run_acc[_PLAN_HAS]:
+        summary.plan(float(run_acc[_PLAN_FIRST]))
+        summary.plan(float(run_acc[_PLAN_LAST]))
     mem = controller.memory
     summary.go_arounds = int(mem[Mem.GO_AROUNDS])
     completed, reason = False, "time limit reached"
@@ -438,4 +413,4 @@ def _judge(cfg, controller, acc, contacts, last, code, wall_s) -> RunResult:
                 reason = f"{ABORTED_PREFIX}: approach abandoned ({why}), holding"
         else:
             reason, completed = f"{cfg.scenario.name} complete", True
-    return judged_run(summary, cfg, wall_s, int(acc[_STEPS]), completed, reason)
+    return judged_run(summary, cfg, wall_s, int(run_acc[_STEPS]), completed, reason)
