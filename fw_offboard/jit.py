@@ -17,6 +17,7 @@ kernels in the same process need ``np.dot``; nothing changes where scipy.linalg 
 from __future__ import annotations
 
 import ctypes
+import operator
 import os
 import sys
 from collections.abc import Callable
@@ -71,9 +72,13 @@ def _pow_symbol() -> str:
 #: know (glibc's alias ``powf64``), so ``pow(x, 2.0)`` is not folded into ``x * x``, which
 #: differs from libm's pow in the last bit for about 1 argument in 1,300. Where the alias
 #: is missing (not glibc) it is ``pow``, and such a square may differ in that last bit.
-py_pow = cast(
-    Callable[[float, float], float],
-    numba.types.ExternalFunction(
-        _pow_symbol(), numba.types.float64(numba.types.float64, numba.types.float64)
-    ),
+py_pow: Callable[[float, float], float] = (
+    operator.pow  # NUMBA_DISABLE_JIT=1: the kernels run as Python, and so does this
+    if numba.config.DISABLE_JIT  # type: ignore[attr-defined]
+    else cast(
+        Callable[[float, float], float],
+        numba.types.ExternalFunction(
+            _pow_symbol(), numba.types.float64(numba.types.float64, numba.types.float64)
+        ),
+    )
 )

@@ -40,6 +40,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from fw_offboard.config import Sensors
+from fw_offboard.jit import kernel, py_max, py_min
 from sim_plant.dynamics import Forces, PlantState
 
 if typing.TYPE_CHECKING:
@@ -72,8 +73,32 @@ def body_velocity(
     ground_speed_mps: float, climb_rate_mps: float, pitch_rad: float
 ) -> tuple[float, float]:
     """Body (u, w) in FRD of an along-runway speed, a climb rate (up) and a pitch."""
+    return body_velocity_of(ground_speed_mps, climb_rate_mps, pitch_rad)  # type: ignore[no-any-return]
+
+
+@kernel
+def body_velocity_of(ground_speed_mps: float, climb_rate_mps: float, pitch_rad: float):  # type: ignore[no-untyped-def]
+    """:func:`body_velocity` (a kernel)."""
     c, s = math.cos(pitch_rad), math.sin(pitch_rad)
     return ground_speed_mps * c + climb_rate_mps * s, ground_speed_mps * s - climb_rate_mps * c
+
+
+@kernel
+def noisy_of(alt, pitch, q, airspeed, alpha, climb, gs, e_h, e_gs, e_v, e_th, e_q, e_c):  # type: ignore[no-untyped-def]
+    """:meth:`StateErrors.noise` on scalars: the truth's altitude, pitch, q, airspeed,
+    alpha, climb rate and ground speed with one draw of the errors on them, as (alt, u, w,
+    pitch, q, airspeed, alpha, climb rate, ground speed) (a kernel)."""
+    pitch_m = pitch + e_th
+    gs_m = gs + e_gs
+    climb_m = climb + e_c
+    v = py_max(airspeed + e_v, 0.0)
+    u, w = body_velocity_of(gs_m, climb_m, pitch_m)
+    gamma = pitch - alpha  # the air-relative path angle of the truth
+    gamma_m = gamma
+    if v > MIN_PATH_AIRSPEED_MPS and airspeed > MIN_PATH_AIRSPEED_MPS:
+        climb_air = airspeed * math.sin(gamma) + e_c
+        gamma_m = math.asin(py_min(py_max(climb_air / v, -1.0), 1.0))
+    return alt + e_h, u, w, pitch_m, q + e_q, v, pitch_m - gamma_m, climb_m, gs_m
 
 
 class StateErrors:
@@ -145,25 +170,24 @@ class StateErrors:
         """``m`` with one draw of the noise on it (six normals, in the documented order)."""
         e_h, e_gs, e_v, e_th, e_q, e_c = (self._rng.standard_normal(6) * self.sigmas).tolist()
         s, f = m.state, m.forces
-        pitch = s.pitch_rad + e_th
-        gs = f.ground_speed_mps + e_gs
-        climb = f.climb_rate_mps + e_c
-        v = max(f.airspeed_mps + e_v, 0.0)
-        u, w = body_velocity(gs, climb, pitch)
-        gamma = s.pitch_rad - f.alpha_rad  # the air-relative path angle of the truth
-        gamma_m = gamma
-        if v > MIN_PATH_AIRSPEED_MPS and f.airspeed_mps > MIN_PATH_AIRSPEED_MPS:
-            climb_air = f.airspeed_mps * math.sin(gamma) + e_c
-            gamma_m = math.asin(min(max(climb_air / v, -1.0), 1.0))
-        state = replace(
-            s, alt_m=s.alt_m + e_h, u_mps=u, w_mps=w, pitch_rad=pitch, q_radps=s.q_radps + e_q
+        alt, u, w, pitch, q, v, alpha, climb, gs = noisy_of(
+            s.alt_m,
+            s.pitch_rad,
+            s.q_radps,
+            f.airspeed_mps,
+            f.alpha_rad,
+            f.climb_rate_mps,
+            f.ground_speed_mps,
+            e_h,
+            e_gs,
+            e_v,
+            e_th,
+            e_q,
+            e_c,
         )
+        state = replace(s, alt_m=alt, u_mps=u, w_mps=w, pitch_rad=pitch, q_radps=q)
         forces = replace(
-            f,
-            airspeed_mps=v,
-            alpha_rad=pitch - gamma_m,
-            climb_rate_mps=climb,
-            ground_speed_mps=gs,
+            f, airspeed_mps=v, alpha_rad=alpha, climb_rate_mps=climb, ground_speed_mps=gs
         )
         return Measurement(m.time_us, state, forces)
 

@@ -1,11 +1,13 @@
 """The compiled mission (``fly_compiled``) is the single flight: the same summary, bit for bit.
 
 Each case is a run of a shipped campaign spec, flown by ``runner.run`` over the embedded link
-and by the compiled loop; every summary figure (wall-clock ones aside), the step count, the
-completion and the end reason must be equal. The cases cover the paths of the loop: calm and
-log-profile wind, Dryden turbulence with bounces, a wrong airframe, a 1-cosine gust, two
-go-arounds and an abandoned approach, rough air, a rejected take-off, and a plant stepped
-several times per control period.
+(behind its link faults) and by the compiled loop; every summary figure (wall-clock ones
+aside), the step count, the completion and the end reason must be equal. The cases cover the
+paths of the loop: calm and log-profile wind, Dryden turbulence with bounces, a wrong
+airframe, a 1-cosine gust, two go-arounds and an abandoned approach, rough air, a rejected
+take-off, sensor noise and latency, independent and burst loss, latency with jitter (stale
+and kept setpoints), outages at a time and at events, the attitude setpoint mode, and a plant
+stepped several times per control period.
 """
 
 from dataclasses import replace
@@ -16,9 +18,10 @@ import pytest
 from fw_offboard.campaign.batches import figures, summary_row
 from fw_offboard.campaign.draws import run_config
 from fw_offboard.campaign.spec import base_config, read_spec
-from fw_offboard.config import Config, load_config
+from fw_offboard.config import Config
 from fw_offboard.links.embedded import EmbeddedLink
-from fw_offboard.links.embedded_batch import compiled, fly_compiled
+from fw_offboard.links.embedded_batch import fly_compiled
+from fw_offboard.links.faults import with_faults
 from fw_offboard.runner import run
 
 SPECS = Path(__file__).resolve().parents[1] / "examples" / "campaigns"
@@ -31,6 +34,12 @@ CASES = [
     ("gusts", 39),  # an updraft that stays: three approaches, abandoned
     ("gusts", 61),  # one go-around, then a landing
     ("thrust-capped-takeoff", 0),  # a rejected take-off
+    ("sensors-typical-40ms", 0),  # noise and 40 ms of latency
+    ("link-loss-10", 1),
+    ("link-burst-20", 2),
+    ("link-latency-50ms", 3),  # latency with jitter: stale states, kept setpoints
+    ("link-outage-rotation", 0),  # an outage at an event
+    ("link-outage-flare", 1),
 ]
 
 
@@ -40,7 +49,7 @@ def _cfg(name: str, k: int) -> Config:
 
 
 def _same(cfg: Config) -> None:
-    a = run(cfg, EmbeddedLink(cfg))
+    a = run(cfg, with_faults(EmbeddedLink(cfg), cfg))
     b = fly_compiled(cfg)
     assert (b.steps, b.completed, b.reason) == (a.steps, a.completed, a.reason)
     assert summary_row(figures(b.summary)) == summary_row(figures(a.summary))
@@ -52,20 +61,26 @@ def test_the_compiled_mission_is_the_single_flight(name, k):
     _same(_cfg(name, k))
 
 
-def test_the_compiled_mission_steps_the_plant_as_often_as_the_single_flight():
-    cfg = _cfg("turbulence-w20-2", 1)
+@pytest.mark.parametrize(
+    "case", [("turbulence-w20-2", 1), ("link-latency-50ms", 5), ("sensors-typical-40ms", 2)]
+)
+def test_the_compiled_mission_steps_the_plant_as_often_as_the_single_flight(case):
+    cfg = _cfg(*case)
     cfg = replace(cfg, sim=replace(cfg.sim, physics_dt_s=0.005))  # four per control step
+    # in turbulence, which reads the airspeed at each physics step's start
+    env = replace(cfg.environment, turbulence="dryden", w20_mps=2.0, wind_profile="log")
+    cfg = replace(cfg, environment=env)
     assert cfg.sim.substeps == 4
     _same(cfg)
 
 
-def test_runs_with_sensor_errors_or_link_faults_are_not_for_it():
-    cfg = load_config()
-    assert compiled(cfg)
-    noisy = replace(cfg, sensors=replace(cfg.sensors, noise_scale=1.0))
-    lossy = replace(cfg, link=replace(cfg.link, loss_prob=0.1))
-    late = replace(cfg, sensors=replace(cfg.sensors, latency_s=0.04))
-    for c in (noisy, lossy, late):
-        assert not compiled(c)
-        with pytest.raises(ValueError, match="single-flight path"):
-            fly_compiled(c)
+def test_the_compiled_mission_flies_kept_attitude_setpoints_as_px4_does():
+    cfg = _cfg("link-latency-50ms", 4)
+    _same(replace(cfg, setpoint=replace(cfg.setpoint, mode="attitude")))
+
+
+def test_the_compiled_mission_starts_an_outage_at_a_time_and_noise_without_latency():
+    cfg = _cfg("link-outage-flare", 2)
+    cfg = replace(cfg, link=replace(cfg.link, outage_at="31.5", outage_s=1.0))
+    cfg = replace(cfg, sensors=replace(cfg.sensors, noise_scale=1.0, latency_s=0.0))
+    _same(cfg)

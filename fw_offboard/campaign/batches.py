@@ -1,12 +1,11 @@
 """A batch of runs, flown one after the other.
 
-One run is ``runner.run(cfg, with_faults(EmbeddedLink(cfg), cfg))``, the call
-``fw-offboard sim`` makes (link faults included), or, where it flies the same flight (no
-sensor errors, no link faults), :func:`~fw_offboard.links.embedded_batch.fly_compiled`: the
-same loop and kernels compiled into one, whose summary equals the single flight's bit for
-bit (``tests/test_embedded_batch.py``). So a campaign row and its ``replay`` (always the
-single flight, with logs) are the same flight. A batch (never one run per task) is what the
-executors hand to a worker process or a Dask worker.
+One run is :func:`~fw_offboard.links.embedded_batch.fly_compiled`: the flight
+``fw-offboard sim`` flies, ``runner.run(cfg, with_faults(EmbeddedLink(cfg), cfg))`` (sensor
+errors and link faults included), with its loop and kernels compiled into one, whose summary
+equals the single flight's bit for bit (``tests/test_embedded_batch.py``). So a campaign row
+and its ``replay`` (the single flight, with logs) are the same flight. A batch (never one
+run per task) is what the executors hand to a worker process or a Dask worker.
 """
 
 from __future__ import annotations
@@ -90,15 +89,10 @@ def fly_run(spec: CampaignSpec, k: int, base: Any = None) -> tuple[dict[str, Any
     base
         The campaign's base config, when already built.
     """
-    from fw_offboard.links.embedded import EmbeddedLink
-    from fw_offboard.links.embedded_batch import compiled, fly_compiled
-    from fw_offboard.links.faults import with_faults
-    from fw_offboard.runner import run
+    from fw_offboard.links.embedded_batch import fly_compiled
 
     cfg, values = run_config(spec, k, base)
-    # where it is the same flight, the loop compiled (bit for bit the same summary)
-    fly = fly_compiled if compiled(cfg) else lambda c: run(c, with_faults(EmbeddedLink(c), c))
-    result = fly(cfg)
+    result = fly_compiled(cfg)  # the single flight's loop, compiled: the same summary
     fig = figures(result.summary)
     if fig.get("end_reason") == "interrupted":
         raise InterruptedRun(f"run {k} interrupted")

@@ -1,19 +1,25 @@
 """The embedded flight compiled whole: the runner loop over the embedded plant, one mission
 per kernel call, for campaigns.
 
-:func:`fly_compiled` flies what ``runner.run(cfg, EmbeddedLink(cfg))`` flies and returns the
-same :class:`~fw_offboard.runner.RunResult`, bit for bit (``tests/test_embedded_batch.py``),
-at a fraction of the cost: the loop, the controller
+:func:`fly_compiled` flies what
+``runner.run(cfg, with_faults(EmbeddedLink(cfg), cfg))`` flies and returns the same
+:class:`~fw_offboard.runner.RunResult`, bit for bit (``tests/test_embedded_batch.py``), at
+a fraction of the cost: the loop, the controller
 (:func:`~fw_offboard.controller_core.controller_step`), the plant
-(:func:`~sim_plant.dynamics_core.advance_kernel`), the wind (mean profile, Dryden, gust) and
-the summary's running figures are one numba kernel (:func:`mission_kernel`) calling the
-kernels the single flight calls. Python builds the inputs, draws the turbulence noise from
-the run's seed, and judges the result with :class:`~fw_offboard.summary.SummaryBuilder`.
+(:func:`~sim_plant.dynamics_core.advance_kernel`), the wind (mean profile, Dryden, gust),
+the measurement (:mod:`sim_plant.state_errors`: noise, latency), the link faults
+(:mod:`fw_offboard.links.faults`: loss, bursts, latency, outages, and PX4's way of flying a
+kept setpoint) and the summary's running figures (:func:`~fw_offboard.summary.observe_of`)
+are one numba kernel (:func:`mission_kernel`) calling the kernels the single flight calls,
+in its order. Python builds the inputs, draws every random number from the run's seeds up
+front (the streams the single flight draws one by one: a generator gives the same numbers
+either way), and judges the result with :class:`~fw_offboard.summary.SummaryBuilder`.
 
-What it flies: the embedded plant with its rate-driven pitch (no elevator), perfect state
-measurement and a perfect link. A run whose config has sensor errors or link faults
-(:func:`compiled`) is not for this engine: campaigns fly those through the single-flight
-path. No logs are written: ``fw-offboard campaign replay`` flies a row again with them.
+What it flies: the embedded plant with its rate-driven pitch (no elevator), which is what
+campaigns fly. A run that outgrows the kernel's buffers (more than :data:`MAX_CONTACTS`
+contact events, a latency buffer past :data:`MAX_DELAYED`, more messages in flight than
+:data:`MAX_IN_FLIGHT`) is flown again by the single-flight path. No logs are written:
+``fw-offboard campaign replay`` flies a row again with them.
 """
 
 from __future__ import annotations
@@ -24,34 +30,40 @@ from collections.abc import Callable
 
 import numpy as np
 
-from fw_offboard.airframe import stall_alphas, stall_speed_mps, truth_of
+from fw_offboard.airframe import estimate_of, stall_alphas, stall_speed_mps, truth_of
 from fw_offboard.config import Config, trigger_time_s
-from fw_offboard.controller import UnifiedController
 from fw_offboard.controller_core import (
     WHY_TAKEOFF,
     Mem,
     controller_done,
+    controller_start,
     controller_step,
     decision_words,
-    state_tuple,
+    new_memory,
+    tables,
 )
-from fw_offboard.jit import kernel
+from fw_offboard.jit import kernel, py_max, py_min
 from fw_offboard.links.embedded import EmbeddedLink
-from fw_offboard.links.faults import faults_on
+from fw_offboard.links.faults import TriggerWatch, faults_on, with_faults
 from fw_offboard.records import ContactEvent, Phase
 from fw_offboard.runner import RunResult, judged_run, run
 from fw_offboard.state import VehicleState
 from fw_offboard.summary import Acc, SummaryBuilder, observe_of
 from fw_offboard.verdict import ABORTED_PREFIX
+from sim_plant.attitude_loop import AttitudeLoopGains
 from sim_plant.dryden import Dryden, dryden_step
 from sim_plant.dynamics import plant_constants
 from sim_plant.dynamics_core import EVENT_KINDS, advance_kernel, forces_kernel
 from sim_plant.observe import initial_plant_state
+from sim_plant.state_errors import StateErrors, noisy_of
 from sim_plant.wind import SHORT_FINAL_M, gust_value_of, mean_headwind_of
 
-#: Contact events a mission keeps (lift-offs, touchdowns, stops, tail strikes); a run with
-#: more is flown again by the single-flight path.
+#: Contact events a mission keeps (lift-offs, touchdowns, stops, tail strikes).
 MAX_CONTACTS = 4096
+#: Physics steps of truth the sensor latency keeps.
+MAX_DELAYED = 1024
+#: Messages on their way in one direction of a faulty link.
+MAX_IN_FLIGHT = 256
 
 #: Gust start events (``Wind`` tuple): none or a time, rotation speed, a height crossed.
 _GUST_NONE, _GUST_ROTATION, _GUST_HEIGHT = 0, 1, 2
@@ -59,32 +71,43 @@ _GUST_NONE, _GUST_ROTATION, _GUST_HEIGHT = 0, 1, 2
 # The run's own figures (``run_acc``); the summary's are SummaryBuilder's (``acc``).
 _PLAN_HAS, _PLAN_FIRST, _PLAN_LAST, _STEPS, _N_CONTACTS, _RUN_ACC_SIZE = range(6)
 #: Why :func:`mission_kernel` returned: the scenario ended, the time ran out, or (the run is
-#: then flown by the single-flight path) the contact list or the turbulence noise ran out.
-ENDED, TIME_LIMIT, CONTACTS_FULL, NOISE_SHORT = 0, 1, 2, 3
+#: then flown by the single-flight path) one of its buffers ran out.
+ENDED, TIME_LIMIT, OUT_OF_BUFFER = 0, 1, 2
 
-
-def compiled(cfg: Config) -> bool:
-    """True when :func:`fly_compiled` flies ``cfg`` as the single flight would: no sensor
-    errors, no link faults."""
-    sensors = cfg.sensors
-    return (
-        not faults_on(cfg.link)
-        and sensors.latency_s == 0.0
-        and (sensors.noise_scale <= 0.0 or not _any_sigma(cfg))
-    )
-
-
-def _any_sigma(cfg: Config) -> bool:
-    s = cfg.sensors
-    sigmas = (
-        s.alt_sigma_m,
-        s.speed_sigma_mps,
-        s.airspeed_sigma_mps,
-        s.pitch_sigma_rad,
-        s.q_sigma_radps,
-        s.climb_rate_sigma_mps,
-    )
-    return any(v > 0.0 for v in sigmas)
+# The plant host's state (``pl``): the state, sim time, the wind of the last step, the
+# inputs in force, the forces at the end of the last full step, the turbulence noise row.
+_X, _ALT, _U, _W, _PITCH, _Q, _GROUND, _T_US, _HW, _UP, _QG, _IN_T, _IN_TAU, _ROW = range(14)
+_F = 14  # 9 forces: airspeed, alpha, lift, drag, R, friction, tau, climb rate, ground speed
+_PL_SIZE = _F + 9
+# A truth kept for the sensor latency (a row of ``delayed``): time, the state, the forces.
+_D_T, _D_STATE, _D_F, _D_SIZE = 0, 1, 8, 17
+# The measurement's bookkeeping (``meas``): first row kept, rows kept, noise rows used.
+_M_HEAD, _M_COUNT, _M_NOISE = range(3)
+# One link direction (``chan`` rows): Gilbert state, next sequence number, last taken, queued,
+# draws used (loss, burst, jitter).
+_C_BAD, _C_SEQ, _C_LAST, _C_N, _C_LOSS, _C_BURST, _C_JIT = range(7)
+# Queue rows: arrival us, sequence number, then the message (a state tuple or a command).
+_Q_ARRIVAL, _Q_SEQ, _Q_MSG = 0, 1, 2
+# The link's own state (``lk``): outage start known, its time, in an outage; the trigger
+# watch (first time known, its time, a previous state, its altitude, fired); the embedded
+# link's last command known (it is in ``kept``); the link time now.
+(
+    _L_HAS_START,
+    _L_START,
+    _L_IN_OUTAGE,
+    _L_T0_HAS,
+    _L_T0,
+    _L_PREV_HAS,
+    _L_PREV_ALT,
+    _L_FIRED,
+    _L_HAS_CMD,
+    _L_NOW,
+    _LK_SIZE,
+) = range(11)
+# A command as the link carries it: timestamp, thrust, tau, pitch-rate setpoint, pitch setpoint.
+_CMD_SIZE = 5
+# Trigger watch codes (``F`` tuple).
+_WATCH_NONE, _WATCH_TIME, _WATCH_ROTATION, _WATCH_HEIGHT = 0, 1, 2, 3
 
 
 @kernel
@@ -127,9 +150,264 @@ def _wind(t_s, alt, on_ground, airspeed, dt_s, W, gust, x_u, x_w, w20, z, row, b
 
 
 @kernel
+def _state_of(pl):
+    return (pl[_X], pl[_ALT], pl[_U], pl[_W], pl[_PITCH], pl[_Q], pl[_GROUND] > 0.0)
+
+
+@kernel
+def _plant_step(pl, thrust, tau, with_forces, P, T, W, gust, turb, z, contacts, run_acc):
+    """Plant.step: the wind of the step, the dynamics, the contact events, the time."""
+    dt_s, dt_us = T[0], T[1]
+    x_u, x_w, w20, buf, out = turb
+    t0 = pl[_T_US]
+    pl[_IN_T], pl[_IN_TAU] = thrust, tau
+    row = int(pl[_ROW])
+    if W[2] > 0.0 and row >= z.shape[0]:
+        return False
+    hw, up, qg = _wind(
+        t0 * 1e-6,
+        pl[_ALT],
+        pl[_GROUND] > 0.0,
+        pl[_F],
+        dt_s,
+        W,
+        gust,
+        x_u,
+        x_w,
+        w20,
+        z,
+        row,
+        buf,
+        out,
+    )
+    if W[2] > 0.0:
+        pl[_ROW] = row + 1
+    pl[_HW], pl[_UP], pl[_QG] = hw, up, qg
+    s, _T, n_ev, ev, f = advance_kernel(_state_of(pl), thrust, tau, False, 0.0, dt_s, hw, up, qg, P)
+    pl[_X], pl[_ALT], pl[_U], pl[_W], pl[_PITCH], pl[_Q] = s[0], s[1], s[2], s[3], s[4], s[5]
+    pl[_GROUND] = 1.0 if s[6] else 0.0
+    if with_forces:
+        for k in range(9):
+            pl[_F + k] = f[k]
+    for j in range(n_ev):
+        e = ev[j]
+        ts = t0 + round(e[1] * 1e6)
+        if not _record_contact(contacts, run_acc, e[0], ts, e[5], e[4], e[3], e[2]):
+            return False
+    pl[_T_US] = t0 + dt_us
+    return True
+
+
+@kernel
+def _push(pl, delayed, meas, latency_us):
+    """StateErrors.push of the truth now (a time already kept is ignored)."""
+    head, count = int(meas[_M_HEAD]), int(meas[_M_COUNT])
+    n = delayed.shape[0]
+    t = pl[_T_US]
+    if count > 0 and t <= delayed[(head + count - 1) % n, _D_T]:
+        return True
+    if count == n:
+        return False
+    r = (head + count) % n
+    delayed[r, _D_T] = t
+    for k in range(7):
+        delayed[r, _D_STATE + k] = pl[k]
+    for k in range(9):
+        delayed[r, _D_F + k] = pl[_F + k]
+    count += 1
+    cut = t - latency_us
+    while count >= 2 and delayed[(head + 1) % n, _D_T] <= cut:  # the newest at or before it
+        head = (head + 1) % n
+        count -= 1
+    meas[_M_HEAD], meas[_M_COUNT] = head, count
+    return True
+
+
+@kernel
+def _measure(pl, S, delayed, meas, zn):
+    """EmbeddedLink.receive: the state now as measured (StateErrors.measure), as a state
+    tuple; ``ok`` False when a buffer ran out."""
+    active, noisy, latency_us = S[0] > 0.0, S[1] > 0.0, S[2]
+    now = pl[_T_US]
+    if not active:
+        gs, climb, airspeed, alpha = pl[_F + 8], pl[_F + 7], pl[_F], pl[_F + 1]
+        return True, (
+            now,
+            pl[_X],
+            pl[_ALT],
+            gs,
+            climb,
+            pl[_U],
+            pl[_PITCH],
+            pl[_Q],
+            airspeed,
+            alpha,
+            pl[_GROUND],
+        )
+    ok = _push(pl, delayed, meas, latency_us)
+    head, count, n = int(meas[_M_HEAD]), int(meas[_M_COUNT]), delayed.shape[0]
+    cut = now - latency_us
+    best = head
+    for i in range(count):
+        r = (head + i) % n
+        if delayed[r, _D_T] > cut:
+            break
+        best = r
+    d = delayed[best]
+    x, alt, u, pitch, q, ground = d[1], d[2], d[3], d[5], d[6], d[7]
+    airspeed, alpha, climb, gs = d[_D_F], d[_D_F + 1], d[_D_F + 7], d[_D_F + 8]
+    if noisy:
+        row = int(meas[_M_NOISE])
+        if row >= zn.shape[0]:
+            return False, (now, x, alt, gs, climb, u, pitch, q, airspeed, alpha, ground)
+        meas[_M_NOISE] = row + 1
+        e_h, e_gs, e_v = zn[row, 0] * S[3], zn[row, 1] * S[4], zn[row, 2] * S[5]
+        e_th, e_q, e_c = zn[row, 3] * S[6], zn[row, 4] * S[7], zn[row, 5] * S[8]
+        alt, u, _w, pitch, q, airspeed, alpha, climb, gs = noisy_of(
+            alt, pitch, q, airspeed, alpha, climb, gs, e_h, e_gs, e_v, e_th, e_q, e_c
+        )
+    return ok, (now, x, alt, gs, climb, u, pitch, q, airspeed, alpha, ground)
+
+
+@kernel
+def _kept_inputs(pl, cmd, E, dt_s):
+    """EmbeddedLink._kept_inputs: what PX4's loops make of a kept setpoint now."""
+    if E[0] > 0.0:  # the attitude loop
+        q_sp = (cmd[4] - pl[_PITCH]) / E[1]
+        lo, hi = -E[4], E[3]
+        q_sp = lo if q_sp < lo else hi if q_sp > hi else q_sp
+    else:
+        q_sp = cmd[3]
+    k = E[2]
+    tau = (q_sp - pl[_Q]) * -math.expm1(-dt_s / k) / dt_s
+    return cmd[1], py_min(py_max(tau, -E[5]), E[5])
+
+
+@kernel
+def _period(
+    pl, follow, cmd, thrust, tau, P, T, S, E, W, gust, turb, z, delayed, meas, contacts, run_acc
+):
+    """One control period on the embedded link: ``_apply`` (the inputs given) or ``_follow``
+    (a kept command, through PX4's loops). Returns (ok, the record's alpha)."""
+    n_sub = int(T[2])
+    latency = S[0] > 0.0 and S[2] > 0.0
+    if follow:
+        thrust, tau = _kept_inputs(pl, cmd, E, T[0])
+    s = _state_of(pl)
+    rec_alpha = forces_kernel(s, thrust, tau, False, 0.0, pl[_HW], pl[_UP], pl[_QG], P)[1]
+    for i in range(n_sub):
+        if follow and i > 0:  # the rate loop runs on each physics step's pitch rate
+            thrust, tau = _kept_inputs(pl, cmd, E, T[0])
+        full = follow or latency or i == n_sub - 1
+        if not _plant_step(pl, thrust, tau, full, P, T, W, gust, turb, z, contacts, run_acc):
+            return False, rec_alpha
+        if latency and not _push(pl, delayed, meas, S[2]):
+            return False, rec_alpha
+    return True, rec_alpha
+
+
+@kernel
+def _offer(chan, q, d, now, msg, outage, F, draws):
+    """Channel.offer of ``msg`` (a tuple) at ``now``: the draws, then on its way or lost."""
+    c = chan[d]
+    lost = False
+    if F[1] > 0.0:
+        i = int(c[_C_LOSS])
+        c[_C_LOSS] = i + 1
+        lost = draws[3 * d, i] < F[1]
+    if F[2] > 0.0:
+        i = int(c[_C_BURST])
+        c[_C_BURST] = i + 1
+        u = draws[3 * d + 1, i]
+        bad = u >= F[4] if c[_C_BAD] > 0.0 else u < F[3]
+        c[_C_BAD] = 1.0 if bad else 0.0
+    delay_s = F[5]
+    if F[6] > 0.0:
+        i = int(c[_C_JIT])
+        c[_C_JIT] = i + 1
+        delay_s += draws[3 * d + 2, i]
+    seq = c[_C_SEQ]
+    c[_C_SEQ] = seq + 1.0
+    if outage or lost or c[_C_BAD] > 0.0:
+        return True
+    n = int(c[_C_N])
+    if n >= q.shape[1] - 1:  # the last row is _take's
+        return False
+    delay_us = round(delay_s * 1e6)
+    q[d, n, _Q_ARRIVAL] = now + (delay_us if delay_us > 0 else 0)
+    q[d, n, _Q_SEQ] = seq
+    for k in range(len(msg)):
+        q[d, n, _Q_MSG + k] = msg[k]
+    c[_C_N] = n + 1
+    return True
+
+
+@kernel
+def _take(chan, q, d, now):
+    """Channel.take: the queue row (moved to the end) of the newest message arrived by
+    ``now`` and newer than the last taken, or -1."""
+    c = chan[d]
+    n = int(c[_C_N])
+    newest, newest_seq = -1, -1.0
+    for r in range(n):
+        if q[d, r, _Q_ARRIVAL] <= now and q[d, r, _Q_SEQ] > newest_seq:
+            newest, newest_seq = r, q[d, r, _Q_SEQ]
+    if newest < 0:
+        return -1
+    kept = q.shape[1] - 1  # the taken one's row: the last, free since the queue is shorter
+    q[d, kept] = q[d, newest]
+    w = 0
+    for r in range(n):  # what has not arrived stays, in order
+        if q[d, r, _Q_ARRIVAL] > now:
+            if w != r:
+                q[d, w] = q[d, r]
+            w += 1
+    c[_C_N] = w
+    if newest_seq <= c[_C_LAST]:
+        return -1  # stale: a newer one was taken before
+    c[_C_LAST] = newest_seq
+    return kept
+
+
+@kernel
+def _outage_now(lk, chan, F):
+    """FaultyLink._outage_now at the link time ``lk``'s caller gave (drops what is on its
+    way when an outage starts)."""
+    now = lk[_L_NOW]
+    on = lk[_L_HAS_START] > 0.0 and lk[_L_START] <= now < lk[_L_START] + F[7]
+    if on and lk[_L_IN_OUTAGE] == 0.0:
+        chan[0, _C_N] = 0.0
+        chan[1, _C_N] = 0.0
+    lk[_L_IN_OUTAGE] = 1.0 if on else 0.0
+    return on
+
+
+@kernel
+def _watch(lk, st, F):
+    """TriggerWatch.update with the measured state ``st``: True where the trigger happens."""
+    prev_has, prev_alt = lk[_L_PREV_HAS] > 0.0, lk[_L_PREV_ALT]
+    lk[_L_PREV_HAS], lk[_L_PREV_ALT] = 1.0, st[2]
+    if lk[_L_T0_HAS] == 0.0:
+        lk[_L_T0_HAS], lk[_L_T0] = 1.0, st[0]
+    if lk[_L_FIRED] > 0.0:
+        return False
+    code = F[8]
+    hit = False
+    if code == _WATCH_TIME:
+        hit = st[0] - lk[_L_T0] >= F[9]
+    elif code == _WATCH_ROTATION:
+        hit = st[10] > 0.0 and st[8] >= F[11]
+    elif code == _WATCH_HEIGHT:
+        h = F[10]
+        hit = prev_has and prev_alt > h >= st[2] and st[4] < 0.0
+    if hit:
+        lk[_L_FIRED] = 1.0
+    return hit
+
+
+@kernel
 def mission_kernel(
     mem,
-    st0,
     K,
     A,
     G,
@@ -137,82 +415,112 @@ def mission_kernel(
     L,
     chk,
     P,
-    plant0,
-    timing,
+    T,
+    S,
+    E,
+    F,
     W,
     gust,
-    x_u,
-    x_w,
-    w20,
+    turb,
     z,
+    zn,
+    draws,
     stall_a,
+    pl,
+    delayed,
+    meas,
+    chan,
+    q,
+    lk,
+    kept,
+    contacts,
     acc,
     run_acc,
-    contacts,
     last,
 ):
-    """Fly one mission from measured state ``st0`` (the plant's first, perfect) to its end.
+    """Fly one mission, from the first measurement to its end, as the runner flies
+    ``with_faults(EmbeddedLink(cfg), cfg)``.
 
-    ``timing`` is (physics dt s, physics dt us, substeps, max time us, target altitude m);
-    ``W`` the wind's numbers and ``gust`` its state; ``x_u``, ``x_w``, ``w20`` the Dryden
-    filter (one aircraft) and ``z`` its noise, row 0 first; ``stall_a`` the truth's stall
-    angles. Fills ``acc`` (:attr:`~fw_offboard.summary.SummaryBuilder.acc`), ``run_acc`` (the
-    plans, steps and contacts counted), ``contacts`` and ``last`` (the last measured state);
-    returns ``ENDED``, ``TIME_LIMIT``, ``CONTACTS_FULL`` or ``NOISE_SHORT``.
+    ``mem`` is the controller's memory (empty), ``K`` ... ``chk`` its tables; ``P`` the
+    plant's constants; ``T`` (physics dt s, physics dt us, substeps, max time us, target
+    altitude m); ``S`` the sensor errors (active, noisy, latency us, six sigmas); ``E`` the
+    kept-setpoint loops (attitude mode, attitude and rate time constants, rate limits up and
+    down, tau limit); ``F`` the link faults (on, loss, burst, P(bad), P(good), latency,
+    jitter, outage us, watch code, at us, height, rotation speed); ``W``, ``gust`` the wind;
+    ``turb`` the Dryden filter and its scratch, ``z`` its noise; ``zn`` the sensor noise;
+    ``draws`` the link's six streams; ``stall_a`` the truth's stall angles; ``pl`` ...
+    ``kept`` the plant host's, the measurement's and the link's state (module notes). Fills
+    ``contacts``, ``acc`` (:attr:`~fw_offboard.summary.SummaryBuilder.acc`), ``run_acc`` and
+    ``last`` (the last state given to the controller); returns ``ENDED``, ``TIME_LIMIT`` or
+    ``OUT_OF_BUFFER``.
     """
-    dt_s, dt_us, n_sub, max_us, target_alt = timing
-    s = plant0
-    t_us = 0.0
-    hw, up, qg = W[0], 0.0, 0.0
-    f = forces_kernel(s, 0.0, 0.0, False, 0.0, hw, up, qg, P)
-    st = st0
-    row = 0
-    buf = np.empty(2)
-    out = np.empty((1, 3))
-    first_t = st0[0]
+    faulty = F[0] > 0.0
+    ok, st = _measure(pl, S, delayed, meas, zn)
+    if not ok:
+        return OUT_OF_BUFFER
+    lk[_L_NOW] = st[0]
+    if faulty:
+        if _watch(lk, st, F) and lk[_L_HAS_START] == 0.0:
+            lk[_L_HAS_START], lk[_L_START] = 1.0, st[0]
+        _outage_now(lk, chan, F)
+        chan[0, _C_LAST] = chan[0, _C_SEQ]  # the first state always gets through
+        chan[0, _C_SEQ] += 1.0
+    for k in range(11):
+        last[k] = st[k]
+    controller_start(mem, st, K)
+    if mem[Mem.HAS_PATH] > 0.0:
+        run_acc[_PLAN_HAS] = 1.0
+        run_acc[_PLAN_FIRST] = run_acc[_PLAN_LAST] = mem[Mem.PATH + 6]
+    first_t = st[0]
+    no_cmd = (0.0, 0.0, 0.0, 0.0, 0.0)
     while True:
-        (
+        out = controller_step(mem, st, K, A, G, R, L, chk)
+        thrust, tau, q_sp, pitch_sp = out[0], out[1], out[2], out[3]
+        e1, e2, e3, saturated, phase, changed = out[9], out[10], out[11], out[14], out[15], out[16]
+        cmd = (st[0], thrust, tau, q_sp, pitch_sp)
+        rec_ground, rec_pitch, rec_alt = pl[_GROUND] > 0.0, pl[_PITCH], pl[_ALT]
+        deliver = True
+        if faulty:  # FaultyLink.send
+            if not _offer(chan, q, 1, lk[_L_NOW], cmd, _outage_now(lk, chan, F), F, draws):
+                return OUT_OF_BUFFER
+            r = _take(chan, q, 1, lk[_L_NOW])
+            deliver = r >= 0
+            if deliver:
+                c = q[1, r]
+                cmd = (c[_Q_MSG], c[_Q_MSG + 1], c[_Q_MSG + 2], c[_Q_MSG + 3], c[_Q_MSG + 4])
+        if deliver:  # EmbeddedLink.send
+            lk[_L_HAS_CMD] = 1.0
+            for k in range(_CMD_SIZE):
+                kept[k] = cmd[k]
+            follow = cmd[0] < pl[_T_US]  # computed on an older state
+            thrust, tau = cmd[1], cmd[2]
+        elif lk[_L_HAS_CMD] > 0.0:  # EmbeddedLink.hold: the last command kept
+            follow = True
+            cmd = (kept[0], kept[1], kept[2], kept[3], kept[4])
+        else:  # nothing yet: the inputs in force
+            follow = False
+            cmd, thrust, tau = no_cmd, pl[_IN_T], pl[_IN_TAU]
+        ok, rec_alpha = _period(
+            pl,
+            follow,
+            cmd,
             thrust,
             tau,
-            _q_sp,
-            _pitch_sp,
-            _u_d,
-            _u_d_dot,
-            _pitch_d,
-            _q_d,
-            _q_d_dot,
-            e1,
-            e2,
-            e3,
-            _thrust_cmd,
-            _law_tau,
-            saturated,
-            phase,
-            changed,
-            _decided,
-        ) = controller_step(mem, st, K, A, G, R, L, chk)
-        # the period's record: the truth now, with the forces the command applies from it
-        rec_alpha = forces_kernel(s, thrust, tau, False, 0.0, hw, up, qg, P)[1]
-        rec_ground, rec_pitch, rec_alt = s[6], s[4], s[1]
-        for i in range(n_sub):
-            t0 = t_us
-            if W[2] > 0.0 and row >= z.shape[0]:
-                return NOISE_SHORT
-            hw, up, qg = _wind(
-                t0 * 1e-6, s[1], s[6], f[0], dt_s, W, gust, x_u, x_w, w20, z, row, buf, out
-            )
-            if W[2] > 0.0:
-                row += 1
-            s, _T, n_ev, ev, f_end = advance_kernel(s, thrust, tau, False, 0.0, dt_s, hw, up, qg, P)
-            if i == n_sub - 1:
-                f = f_end
-            for j in range(n_ev):
-                e = ev[j]
-                ts = t0 + round(e[1] * 1e6)
-                if not _record_contact(contacts, run_acc, e[0], ts, e[5], e[4], e[3], e[2]):
-                    return CONTACTS_FULL
-            t_us = t0 + dt_us
-        # SummaryBuilder.observe, with the plant record
+            P,
+            T,
+            S,
+            E,
+            W,
+            gust,
+            turb,
+            z,
+            delayed,
+            meas,
+            contacts,
+            run_acc,
+        )
+        if not ok:
+            return OUT_OF_BUFFER
         for k in range(11):
             last[k] = st[k]
         observe_of(
@@ -229,7 +537,7 @@ def mission_kernel(
             e3,
             saturated,
             st[2],
-            target_alt,
+            T[4],
             stall_a,
         )
         if phase == Phase.APPROACH and changed:  # a new approach: its plan
@@ -239,10 +547,23 @@ def mission_kernel(
         run_acc[_STEPS] += 1.0
         if controller_done(mem, K):
             return ENDED
-        if st[0] - first_t >= max_us:
+        if st[0] - first_t >= T[3]:
             return TIME_LIMIT
-        # the next measurement: the plant's state now, perfectly
-        st = (t_us, s[0], s[1], f[8], f[7], s[2], s[4], s[5], f[0], f[1], 1.0 if s[6] else 0.0)
+        ok, got = _measure(pl, S, delayed, meas, zn)  # FaultyLink.receive / EmbeddedLink's
+        if not ok:
+            return OUT_OF_BUFFER
+        if faulty:
+            lk[_L_NOW] = got[0]
+            if _watch(lk, got, F) and lk[_L_HAS_START] == 0.0:
+                lk[_L_HAS_START], lk[_L_START] = 1.0, got[0]
+            if not _offer(chan, q, 0, got[0], got, _outage_now(lk, chan, F), F, draws):
+                return OUT_OF_BUFFER
+            r = _take(chan, q, 0, got[0])
+            if r >= 0:
+                m = q[0, r, _Q_MSG:]
+                st = (m[0], m[1], m[2], m[3], m[4], m[5], m[6], m[7], m[8], m[9], m[10])
+        else:
+            st = got
 
 
 def _wind_numbers(cfg: Config) -> tuple[tuple[float, ...], np.ndarray]:
@@ -278,98 +599,168 @@ def _wind_numbers(cfg: Config) -> tuple[tuple[float, ...], np.ndarray]:
     return W, gust
 
 
-def fly_compiled(cfg: Config, *, clock: Callable[[], float] = time.perf_counter) -> RunResult:
-    """Fly ``cfg`` as ``runner.run(cfg, EmbeddedLink(cfg))`` does, compiled (module notes).
+def _channels() -> np.ndarray:
+    """Both link directions before the first message (nothing taken yet: -1)."""
+    chan = np.zeros((2, 7))
+    chan[:, _C_LAST] = -1.0
+    return chan
 
-    Raises
-    ------
-    ValueError
-        ``cfg`` has sensor errors or link faults (:func:`compiled` is False).
+
+def _fault_numbers(cfg: Config) -> tuple[float, ...]:
+    """The link faults' numbers for :func:`mission_kernel` (``F``)."""
+    f = cfg.link
+    on = faults_on(f)
+    pi, r = f.burst_loss_prob, 1.0 / f.burst_length_mean
+    watch, at_us, height, vr = _WATCH_NONE, 0.0, 0.0, 0.0
+    if on and f.outage_s > 0.0:
+        w = TriggerWatch(f.outage_at, cfg)
+        vr = w.vr_mps
+        if w.at_us is not None:
+            watch, at_us = _WATCH_TIME, float(w.at_us)
+        elif w.event == "rotation":
+            watch = _WATCH_ROTATION
+        elif w.event is not None:
+            watch, height = _WATCH_HEIGHT, w.height_m[w.event]
+    return (
+        1.0 if on else 0.0,
+        f.loss_prob,
+        f.burst_loss_prob,
+        r * pi / (1.0 - pi),
+        r,
+        f.latency_s,
+        f.jitter_s,
+        float(round(f.outage_s * 1e6)),
+        float(watch),
+        at_us,
+        height,
+        vr,
+    )
+
+
+def _draws(cfg: Config, n: int) -> np.ndarray:
+    """FaultyLink's six streams, ``n`` numbers each (rows: loss, burst, jitter of the states,
+    then of the setpoints; those a fault does not use stay zero)."""
+    f = cfg.link
+    out = np.zeros((6, n))
+    if not faults_on(f):
+        return out
+    rngs = [np.random.default_rng(s) for s in np.random.SeedSequence(f.seed).spawn(6)]
+    for d in (0, 1):
+        loss, burst, jitter = rngs[3 * d : 3 * d + 3]
+        if f.loss_prob > 0.0:
+            out[3 * d] = loss.random(n)
+        if f.burst_loss_prob > 0.0:
+            out[3 * d + 1] = burst.random(n)
+        if f.jitter_s > 0.0:
+            out[3 * d + 2] = jitter.uniform(-f.jitter_s, f.jitter_s, n)
+    return out
+
+
+def fly_compiled(cfg: Config, *, clock: Callable[[], float] = time.perf_counter) -> RunResult:
+    """Fly ``cfg`` as ``runner.run(cfg, with_faults(EmbeddedLink(cfg), cfg))`` does,
+    compiled (module notes).
+
+    Parameters
+    ----------
+    cfg
+        The run's configuration.
+    clock
+        Wall clock in seconds, for the reported wall time only.
     """
-    if not compiled(cfg):
-        raise ValueError("sensor errors and link faults are flown by the single-flight path")
     wall0 = clock()
     env, sc, sim = cfg.environment, cfg.scenario, cfg.sim
     af = truth_of(cfg.airframe, cfg.truth)
     n_sub = sim.substeps
     dt_s = sim.control_dt_s / n_sub
-    p0 = initial_plant_state(cfg)
-    plant0 = (
-        *(float(v) for v in (p0.x_m, p0.alt_m, p0.u_mps, p0.w_mps, p0.pitch_rad, p0.q_radps)),
-        bool(p0.on_ground),
-    )
     P = plant_constants(af, env)
-    hw0 = env.headwind_mps
-    f0 = forces_kernel(plant0, 0.0, 0.0, False, 0.0, hw0, 0.0, 0.0, P)
-    first = VehicleState(
-        0,
-        p0.x_m,
-        p0.alt_m,
-        f0[8],
-        f0[7],
-        p0.u_mps,
-        p0.w_mps,
-        p0.pitch_rad,
-        p0.q_radps,
-        f0[0],
-        f0[1],
-        p0.on_ground,
-    )
-    controller = UnifiedController(cfg, first)
-    W, gust = _wind_numbers(cfg)
+    p0 = initial_plant_state(cfg)
+    pl = np.zeros(_PL_SIZE)
+    pl[:6] = (p0.x_m, p0.alt_m, p0.u_mps, p0.w_mps, p0.pitch_rad, p0.q_radps)
+    pl[_GROUND] = 1.0 if p0.on_ground else 0.0
+    pl[_HW] = env.headwind_mps  # the plant's first wind: the config's, uniform
+    s0 = (*(float(v) for v in pl[:6]), bool(p0.on_ground))
+    pl[_F : _F + 9] = forces_kernel(s0, 0.0, 0.0, False, 0.0, pl[_HW], 0.0, 0.0, P)
     steps_max = math.ceil(sc.max_time_s / sim.control_dt_s) + 2
+    W, gust = _wind_numbers(cfg)
     x_u, x_w, w20 = np.zeros(1), np.zeros((1, 3)), np.zeros(1)
     z = np.zeros((0, 4))
     if W[2] > 0.0:  # WindField's draws: the filter's start, then four per physics step
         rng = np.random.default_rng(env.seed)
         alt0 = sc.landing_alt_m if sc.name == "landing" else 0.0
         v0 = sc.landing_u_mps if sc.name == "landing" else 0.0
-        turb = Dryden(
-            env.w20_mps, af.span_m, np.array([alt0]), np.array([v0]), rng.standard_normal((1, 4))
-        )
+        start = rng.standard_normal((1, 4))
+        turb = Dryden(env.w20_mps, af.span_m, np.array([alt0]), np.array([v0]), start)
         x_u, x_w, w20 = turb.x_u, turb.x_w, turb.w20_mps
         z = rng.standard_normal((steps_max * n_sub, 4))
+    errors = StateErrors(cfg.sensors)
+    S = (
+        1.0 if errors.active else 0.0,
+        1.0 if errors.noisy else 0.0,
+        float(errors.latency_us),
+        *(float(v) for v in errors.sigmas),
+    )
+    zn = np.zeros((0, 6))
+    if errors.noisy:  # six normals a measurement, from the sensors' seed
+        zn = np.random.default_rng(cfg.sensors.seed).standard_normal((steps_max + 2, 6))
+    gains = AttitudeLoopGains(
+        attitude_time_constant_s=cfg.setpoint.attitude_time_constant_s,
+        rate_time_constant_s=cfg.setpoint.rate_time_constant_s,
+    )
+    E = (
+        1.0 if cfg.setpoint.mode == "attitude" else 0.0,
+        gains.attitude_time_constant_s,
+        gains.rate_time_constant_s,
+        gains.pitch_rate_max_pos_radps,
+        gains.pitch_rate_max_neg_radps,
+        gains.tau_max_radps2,
+    )
+    t = tables(cfg, estimate_of(cfg.airframe, cfg.estimate), env)
+    mem = new_memory()
     summary = SummaryBuilder(cfg)
     run_acc = np.zeros(_RUN_ACC_SIZE)
     contacts = np.zeros((MAX_CONTACTS, 6))
     last = np.zeros(11)
-    if controller.path is not None:
-        run_acc[_PLAN_HAS] = 1.0
-        run_acc[_PLAN_FIRST] = run_acc[_PLAN_LAST] = controller.path.touchdown_x_m
-    timing = (dt_s, float(round(dt_s * 1e6)), n_sub, sc.max_time_s * 1e6, sc.target_alt_m)
-    K, A, G, R, L, chk = controller.kernel_tables
+    timing = (dt_s, float(round(dt_s * 1e6)), float(n_sub), sc.max_time_s * 1e6, sc.target_alt_m)
     code = mission_kernel(
-        controller.memory,
-        state_tuple(first),
-        K,
-        A,
-        G,
-        R,
-        L,
-        chk,
+        mem,
+        t.konst,
+        t.law_airframe,
+        t.gains,
+        t.path,
+        t.limits,
+        t.check,
         P,
-        plant0,
         timing,
+        S,
+        E,
+        _fault_numbers(cfg),
         W,
         gust,
-        x_u,
-        x_w,
-        w20,
+        (x_u, x_w, w20, np.empty(2), np.empty((1, 3))),
         z,
+        zn,
+        _draws(cfg, steps_max + 2),
         stall_alphas(af.cl0, af.cl_alpha_per_rad, af.cl_max),
+        pl,
+        np.zeros((MAX_DELAYED, _D_SIZE)),
+        np.zeros(3),
+        _channels(),
+        np.zeros((2, MAX_IN_FLIGHT, _Q_MSG + 11)),
+        np.zeros(_LK_SIZE),
+        np.zeros(_CMD_SIZE),
+        contacts,
         summary.acc,
         run_acc,
-        contacts,
         last,
     )
-    if code in (CONTACTS_FULL, NOISE_SHORT):  # past this engine's buffers: the scalar loop
-        return run(cfg, EmbeddedLink(cfg), clock=clock)
-    return _judge(cfg, controller, summary, run_acc, contacts, last, code, clock() - wall0)
+    if code == OUT_OF_BUFFER:  # past this engine's buffers: the single flight
+        return run(cfg, with_faults(EmbeddedLink(cfg), cfg), clock=clock)
+    return _judge(cfg, mem, summary, run_acc, contacts, last, code, clock() - wall0)
 
 
 def _judge(
     cfg: Config,
-    controller: UnifiedController,
+    mem: np.ndarray,
     summary: SummaryBuilder,
     run_acc: np.ndarray,
     contacts: np.ndarray,
@@ -401,7 +792,6 @@ def _judge(
     if run_acc[_PLAN_HAS]:
         summary.plan(float(run_acc[_PLAN_FIRST]))
         summary.plan(float(run_acc[_PLAN_LAST]))
-    mem = controller.memory
     summary.go_arounds = int(mem[Mem.GO_AROUNDS])
     completed, reason = False, "time limit reached"
     if code == ENDED:
