@@ -5,13 +5,48 @@ from __future__ import annotations
 import math
 
 from fw_offboard.config import Config
+from fw_offboard.jit import kernel, py_max, py_min
 from fw_offboard.records import ContactEvent, EventRecord, PlantRecord
 from fw_offboard.state import Command, VehicleState
-from sim_plant.attitude_loop import AttitudeLoopGains, pitch_rate_setpoint
+from sim_plant.attitude_loop import AttitudeLoopGains
 from sim_plant.dynamics import PlantInputs, PlantState
 from sim_plant.observe import initial_plant_state, vehicle_state
 from sim_plant.plant import Plant
 from sim_plant.state_errors import StateErrors
+
+
+def kept_loops(cfg: Config) -> tuple[float, ...]:
+    """PX4's pitch loops as :func:`kept_tau_of` takes them: (attitude mode, attitude and rate
+    time constants, rate limits nose up and down, tau limit)."""
+    sp = cfg.setpoint
+    g = AttitudeLoopGains(
+        attitude_time_constant_s=sp.attitude_time_constant_s,
+        rate_time_constant_s=sp.rate_time_constant_s,
+    )
+    return (
+        1.0 if sp.mode == "attitude" else 0.0,
+        g.attitude_time_constant_s,
+        g.rate_time_constant_s,
+        g.pitch_rate_max_pos_radps,
+        g.pitch_rate_max_neg_radps,
+        g.tau_max_radps2,
+    )
+
+
+@kernel
+def kept_tau_of(pitch, q, q_sp_cmd, pitch_sp_cmd, loops, dt_s):  # type: ignore[no-untyped-def]
+    """The tau PX4's loops fly a kept setpoint with over one physics step of ``dt_s``, on the
+    pitch and rate of now (:func:`kept_loops`; a kernel)."""
+    if loops[0] > 0.0:  # the attitude loop (sim_plant.attitude_loop.pitch_rate_setpoint)
+        q_sp = (pitch_sp_cmd - pitch) / loops[1]
+        lo, hi = -loops[4], loops[3]
+        q_sp = lo if q_sp < lo else hi if q_sp > hi else q_sp
+    else:
+        q_sp = q_sp_cmd
+    # q' = (q_sp - q) / T over the step: the tau that gives its exact end rate
+    k = loops[2]
+    tau = (q_sp - q) * -math.expm1(-dt_s / k) / dt_s
+    return py_min(py_max(tau, -loops[5]), loops[5])
 
 
 class EmbeddedLink:
@@ -48,11 +83,7 @@ class EmbeddedLink:
         )
         self._record: PlantRecord | None = None
         self._last: Command | None = None
-        sp = cfg.setpoint
-        self._gains = AttitudeLoopGains(
-            attitude_time_constant_s=sp.attitude_time_constant_s,
-            rate_time_constant_s=sp.rate_time_constant_s,
-        )
+        self._loops = kept_loops(cfg)
         errors = StateErrors(cfg.sensors)
         self.errors: StateErrors | None = errors if errors.active else None
 
@@ -93,15 +124,15 @@ class EmbeddedLink:
 
     def _kept_inputs(self, command: Command) -> PlantInputs:
         """What PX4's loops make of a kept setpoint on the state of now (class notes)."""
-        st, g, dt = self.plant.state, self._gains, self.plant.dt_s
-        if self.cfg.setpoint.mode == "attitude":
-            q_sp = pitch_rate_setpoint(command.pitch_sp_rad, st.pitch_rad, g)
-        else:
-            q_sp = command.pitch_rate_sp_radps
-        # q' = (q_sp - q) / T over the step: the tau that gives its exact end rate
-        k = g.rate_time_constant_s
-        tau = (q_sp - st.q_radps) * -math.expm1(-dt / k) / dt
-        tau = min(max(tau, -g.tau_max_radps2), g.tau_max_radps2)
+        st = self.plant.state
+        tau = kept_tau_of(
+            st.pitch_rad,
+            st.q_radps,
+            command.pitch_rate_sp_radps,
+            command.pitch_sp_rad,
+            self._loops,
+            self.plant.dt_s,
+        )
         return PlantInputs(command.thrust_n, tau)
 
     def _follow(self, command: Command) -> None:

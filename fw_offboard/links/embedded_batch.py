@@ -42,15 +42,14 @@ from fw_offboard.controller_core import (
     new_memory,
     tables,
 )
-from fw_offboard.jit import kernel, py_max, py_min
-from fw_offboard.links.embedded import EmbeddedLink
+from fw_offboard.jit import kernel
+from fw_offboard.links.embedded import EmbeddedLink, kept_loops, kept_tau_of
 from fw_offboard.links.faults import TriggerWatch, faults_on, with_faults
 from fw_offboard.records import ContactEvent, Phase
 from fw_offboard.runner import RunResult, judged_run, run
 from fw_offboard.state import VehicleState
 from fw_offboard.summary import Acc, SummaryBuilder, observe_of
 from fw_offboard.verdict import ABORTED_PREFIX
-from sim_plant.attitude_loop import AttitudeLoopGains
 from sim_plant.dryden import Dryden, dryden_step
 from sim_plant.dynamics import plant_constants
 from sim_plant.dynamics_core import EVENT_KINDS, advance_kernel, forces_kernel
@@ -272,15 +271,7 @@ def _measure(pl, S, delayed, meas, zn):
 @kernel
 def _kept_inputs(pl, cmd, E, dt_s):
     """EmbeddedLink._kept_inputs: what PX4's loops make of a kept setpoint now."""
-    if E[0] > 0.0:  # the attitude loop
-        q_sp = (cmd[4] - pl[_PITCH]) / E[1]
-        lo, hi = -E[4], E[3]
-        q_sp = lo if q_sp < lo else hi if q_sp > hi else q_sp
-    else:
-        q_sp = cmd[3]
-    k = E[2]
-    tau = (q_sp - pl[_Q]) * -math.expm1(-dt_s / k) / dt_s
-    return cmd[1], py_min(py_max(tau, -E[5]), E[5])
+    return cmd[1], kept_tau_of(pl[_PITCH], pl[_Q], cmd[3], cmd[4], E, dt_s)
 
 
 @kernel
@@ -702,18 +693,7 @@ def fly_compiled(cfg: Config, *, clock: Callable[[], float] = time.perf_counter)
     zn = np.zeros((0, 6))
     if errors.noisy:  # six normals a measurement, from the sensors' seed
         zn = np.random.default_rng(cfg.sensors.seed).standard_normal((steps_max + 2, 6))
-    gains = AttitudeLoopGains(
-        attitude_time_constant_s=cfg.setpoint.attitude_time_constant_s,
-        rate_time_constant_s=cfg.setpoint.rate_time_constant_s,
-    )
-    E = (
-        1.0 if cfg.setpoint.mode == "attitude" else 0.0,
-        gains.attitude_time_constant_s,
-        gains.rate_time_constant_s,
-        gains.pitch_rate_max_pos_radps,
-        gains.pitch_rate_max_neg_radps,
-        gains.tau_max_radps2,
-    )
+    E = kept_loops(cfg)
     t = tables(cfg, estimate_of(cfg.airframe, cfg.estimate), env)
     mem = new_memory()
     summary = SummaryBuilder(cfg)
