@@ -30,8 +30,8 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from fw_offboard.airframe import warm_up_kernels  # noqa: E402
 from fw_offboard.config import load_config  # noqa: E402
+from fw_offboard.controller import warm_up  # noqa: E402
 from fw_offboard.links import LinkLost  # noqa: E402
 from fw_offboard.links.mavlink import LatencyRecorder, LinkOptions, MavlinkLink  # noqa: E402
 from fw_offboard.runner import run  # noqa: E402
@@ -136,7 +136,7 @@ def bench_one(
             scenario=replace(cfg.scenario, max_time_s=duration_s),
             setpoint=replace(cfg.setpoint, rate_hz=rate_hz),
         )
-        warm_up_kernels()  # as fw-offboard fly does before it opens the link
+        warm_up()  # as fw-offboard fly does before it opens the link
         link = MavlinkLink(cfg, f"udpin:127.0.0.1:{port}", options=LinkOptions())
         try:
             link.connect()

@@ -183,3 +183,15 @@ class UnifiedController:
             thrust_saturated=int(saturated),
         )
         return ControlStep(command, law, Phase(phase), changed)
+
+
+def warm_up() -> None:
+    """Load the controller's compiled kernels (and the airframe's) now, with a throwaway
+    step of a default controller: a real-time loop (``fly``) calls it before it opens the
+    link, so its first control step does not stall on loading them (about 30 ms here)."""
+    from fw_offboard.airframe import warm_up_kernels
+    from fw_offboard.config import Config
+
+    warm_up_kernels()
+    st = VehicleState(0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, True)
+    UnifiedController(Config(), st).step(st)

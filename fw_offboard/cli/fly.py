@@ -225,12 +225,12 @@ def run_fly(
     int
         The exit status (module notes).
     """
-    from fw_offboard.airframe import warm_up_kernels
+    from fw_offboard.controller import warm_up
     from fw_offboard.logs.flight_log import FlightLogWriter
     from fw_offboard.logs.tlog import TlogWriter
     from fw_offboard.runner import run
 
-    warm_up_kernels()  # before the link: the law's first step must not stall on loading them
+    warm_up()  # before the link: the law's first step must not stall on loading the kernels
     try:
         cfg = _effective_config(args, cfg)
     except ValueError as exc:
