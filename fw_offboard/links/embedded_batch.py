@@ -11,9 +11,10 @@ the measurement (:mod:`sim_plant.state_errors`: noise, latency), the link faults
 (:mod:`fw_offboard.links.faults`: loss, bursts, latency, outages, and PX4's way of flying a
 kept setpoint) and the summary's running figures (:func:`~fw_offboard.summary.observe_of`)
 are one numba kernel (:func:`mission_kernel`) calling the kernels the single flight calls,
-in its order. Python builds the inputs, draws every random number from the run's seeds up
-front (the streams the single flight draws one by one: a generator gives the same numbers
-either way), and judges the result with :class:`~fw_offboard.summary.SummaryBuilder`.
+in its order. Python builds the inputs and the run's random generators (seeded as the single
+flight seeds them; the kernel draws from them in the single flight's order, and numba's
+generators give numpy's numbers, bit for bit), and judges the result with
+:class:`~fw_offboard.summary.SummaryBuilder`.
 
 What it flies: the embedded plant with its rate-driven pitch (no elevator), which is what
 campaigns fly. A run that outgrows the kernel's buffers (more than :data:`MAX_CONTACTS`
@@ -24,7 +25,6 @@ contact events, a latency buffer past :data:`MAX_DELAYED`, more messages in flig
 
 from __future__ import annotations
 
-import math
 import time
 from collections.abc import Callable
 
@@ -74,17 +74,16 @@ _PLAN_HAS, _PLAN_FIRST, _PLAN_LAST, _STEPS, _N_CONTACTS, _RUN_ACC_SIZE = range(6
 ENDED, TIME_LIMIT, OUT_OF_BUFFER = 0, 1, 2
 
 # The plant host's state (``pl``): the state, sim time, the wind of the last step, the
-# inputs in force, the forces at the end of the last full step, the turbulence noise row.
-_X, _ALT, _U, _W, _PITCH, _Q, _GROUND, _T_US, _HW, _UP, _QG, _IN_T, _IN_TAU, _ROW = range(14)
-_F = 14  # 9 forces: airspeed, alpha, lift, drag, R, friction, tau, climb rate, ground speed
+# inputs in force, the forces at the end of the last full step.
+_X, _ALT, _U, _W, _PITCH, _Q, _GROUND, _T_US, _HW, _UP, _QG, _IN_T, _IN_TAU = range(13)
+_F = 13  # 9 forces: airspeed, alpha, lift, drag, R, friction, tau, climb rate, ground speed
 _PL_SIZE = _F + 9
 # A truth kept for the sensor latency (a row of ``delayed``): time, the state, the forces.
 _D_T, _D_STATE, _D_F, _D_SIZE = 0, 1, 8, 17
-# The measurement's bookkeeping (``meas``): first row kept, rows kept, noise rows used.
-_M_HEAD, _M_COUNT, _M_NOISE = range(3)
-# One link direction (``chan`` rows): Gilbert state, next sequence number, last taken, queued,
-# draws used (loss, burst, jitter).
-_C_BAD, _C_SEQ, _C_LAST, _C_N, _C_LOSS, _C_BURST, _C_JIT = range(7)
+# The measurement's bookkeeping (``meas``): first row kept, rows kept.
+_M_HEAD, _M_COUNT = range(2)
+# One link direction (``chan`` rows): Gilbert state, next sequence number, last taken, queued.
+_C_BAD, _C_SEQ, _C_LAST, _C_N, _C_SIZE = range(5)
 # Queue rows: arrival us, sequence number, then the message (a state tuple or a command).
 _Q_ARRIVAL, _Q_SEQ, _Q_MSG = 0, 1, 2
 # The link's own state (``lk``): outage start known, its time, in an outage; the trigger
@@ -121,14 +120,14 @@ def _record_contact(contacts, run_acc, kind, ts, x, airspeed, pitch, sink):
 
 
 @kernel
-def _wind(t_s, alt, on_ground, airspeed, dt_s, W, gust, x_u, x_w, w20, z, row, buf, out):
+def _wind(t_s, alt, on_ground, airspeed, dt_s, W, gust, x_u, x_w, w20, z, buf, out):
     """The wind of one physics step: WindField.sample's order (profile, turbulence, gust)."""
     head = mean_headwind_of(W[0], W[1] > 0.0, alt)
     up = 0.0
     q_g = 0.0
     if W[2] > 0.0:
         buf[0], buf[1] = alt, airspeed
-        dryden_step(x_u, x_w, buf[0:1], buf[1:2], dt_s, z[row : row + 1], w20, W[3], out)
+        dryden_step(x_u, x_w, buf[0:1], buf[1:2], dt_s, z, w20, W[3], out)
         head -= out[0, 0]  # u_g: air moving along +x, a tailwind
         up -= out[0, 1]
         q_g = out[0, 2]
@@ -154,33 +153,19 @@ def _state_of(pl):
 
 
 @kernel
-def _plant_step(pl, thrust, tau, with_forces, P, T, W, gust, turb, z, contacts, run_acc):
-    """Plant.step: the wind of the step, the dynamics, the contact events, the time."""
+def _plant_step(pl, thrust, tau, with_forces, P, T, W, gust, turb, rng, contacts, run_acc):
+    """Plant.step: the wind of the step (its four turbulence normals drawn from ``rng`` as
+    WindField draws them), the dynamics, the contact events, the time."""
     dt_s, dt_us = T[0], T[1]
-    x_u, x_w, w20, buf, out = turb
+    x_u, x_w, w20, buf, out, z = turb
     t0 = pl[_T_US]
     pl[_IN_T], pl[_IN_TAU] = thrust, tau
-    row = int(pl[_ROW])
-    if W[2] > 0.0 and row >= z.shape[0]:
-        return False
-    hw, up, qg = _wind(
-        t0 * 1e-6,
-        pl[_ALT],
-        pl[_GROUND] > 0.0,
-        pl[_F],
-        dt_s,
-        W,
-        gust,
-        x_u,
-        x_w,
-        w20,
-        z,
-        row,
-        buf,
-        out,
-    )
     if W[2] > 0.0:
-        pl[_ROW] = row + 1
+        for j in range(4):
+            z[0, j] = rng.standard_normal()
+    hw, up, qg = _wind(
+        t0 * 1e-6, pl[_ALT], pl[_GROUND] > 0.0, pl[_F], dt_s, W, gust, x_u, x_w, w20, z, buf, out
+    )
     pl[_HW], pl[_UP], pl[_QG] = hw, up, qg
     s, _T, n_ev, ev, f = advance_kernel(_state_of(pl), thrust, tau, False, 0.0, dt_s, hw, up, qg, P)
     pl[_X], pl[_ALT], pl[_U], pl[_W], pl[_PITCH], pl[_Q] = s[0], s[1], s[2], s[3], s[4], s[5]
@@ -223,9 +208,9 @@ def _push(pl, delayed, meas, latency_us):
 
 
 @kernel
-def _measure(pl, S, delayed, meas, zn):
-    """EmbeddedLink.receive: the state now as measured (StateErrors.measure), as a state
-    tuple; ``ok`` False when a buffer ran out."""
+def _measure(pl, S, delayed, meas, rng):
+    """EmbeddedLink.receive: the state now as measured (StateErrors.measure, its noise drawn
+    from ``rng``), as a state tuple; ``ok`` False when the latency buffer ran out."""
     active, noisy, latency_us = S[0] > 0.0, S[1] > 0.0, S[2]
     now = pl[_T_US]
     if not active:
@@ -255,13 +240,13 @@ def _measure(pl, S, delayed, meas, zn):
     d = delayed[best]
     x, alt, u, pitch, q, ground = d[1], d[2], d[3], d[5], d[6], d[7]
     airspeed, alpha, climb, gs = d[_D_F], d[_D_F + 1], d[_D_F + 7], d[_D_F + 8]
-    if noisy:
-        row = int(meas[_M_NOISE])
-        if row >= zn.shape[0]:
-            return False, (now, x, alt, gs, climb, u, pitch, q, airspeed, alpha, ground)
-        meas[_M_NOISE] = row + 1
-        e_h, e_gs, e_v = zn[row, 0] * S[3], zn[row, 1] * S[4], zn[row, 2] * S[5]
-        e_th, e_q, e_c = zn[row, 3] * S[6], zn[row, 4] * S[7], zn[row, 5] * S[8]
+    if noisy:  # StateErrors.noise: six normals, in the documented order
+        e_h = rng.standard_normal() * S[3]
+        e_gs = rng.standard_normal() * S[4]
+        e_v = rng.standard_normal() * S[5]
+        e_th = rng.standard_normal() * S[6]
+        e_q = rng.standard_normal() * S[7]
+        e_c = rng.standard_normal() * S[8]
         alt, u, _w, pitch, q, airspeed, alpha, climb, gs = noisy_of(
             alt, pitch, q, airspeed, alpha, climb, gs, e_h, e_gs, e_v, e_th, e_q, e_c
         )
@@ -276,7 +261,7 @@ def _kept_inputs(pl, cmd, E, dt_s):
 
 @kernel
 def _period(
-    pl, follow, cmd, thrust, tau, P, T, S, E, W, gust, turb, z, delayed, meas, contacts, run_acc
+    pl, follow, cmd, thrust, tau, P, T, S, E, W, gust, turb, rng, delayed, meas, contacts, run_acc
 ):
     """One control period on the embedded link: ``_apply`` (the inputs given) or ``_follow``
     (a kept command, through PX4's loops). Returns (ok, the record's alpha)."""
@@ -290,7 +275,7 @@ def _period(
         if follow and i > 0:  # the rate loop runs on each physics step's pitch rate
             thrust, tau = _kept_inputs(pl, cmd, E, T[0])
         full = follow or latency or i == n_sub - 1
-        if not _plant_step(pl, thrust, tau, full, P, T, W, gust, turb, z, contacts, run_acc):
+        if not _plant_step(pl, thrust, tau, full, P, T, W, gust, turb, rng, contacts, run_acc):
             return False, rec_alpha
         if latency and not _push(pl, delayed, meas, S[2]):
             return False, rec_alpha
@@ -298,25 +283,18 @@ def _period(
 
 
 @kernel
-def _offer(chan, q, d, now, msg, outage, F, draws):
-    """Channel.offer of ``msg`` (a tuple) at ``now``: the draws, then on its way or lost."""
+def _offer(chan, q, d, now, msg, outage, F, rngs):
+    """Channel.offer of ``msg`` (a tuple) at ``now``: the draws (from direction ``d``'s loss,
+    burst and jitter generators in ``rngs``), then on its way or lost."""
     c = chan[d]
-    lost = False
-    if F[1] > 0.0:
-        i = int(c[_C_LOSS])
-        c[_C_LOSS] = i + 1
-        lost = draws[3 * d, i] < F[1]
+    lost = F[1] > 0.0 and rngs[3 * d].random() < F[1]
     if F[2] > 0.0:
-        i = int(c[_C_BURST])
-        c[_C_BURST] = i + 1
-        u = draws[3 * d + 1, i]
+        u = rngs[3 * d + 1].random()
         bad = u >= F[4] if c[_C_BAD] > 0.0 else u < F[3]
         c[_C_BAD] = 1.0 if bad else 0.0
     delay_s = F[5]
     if F[6] > 0.0:
-        i = int(c[_C_JIT])
-        c[_C_JIT] = i + 1
-        delay_s += draws[3 * d + 2, i]
+        delay_s += rngs[3 * d + 2].uniform(-F[6], F[6])
     seq = c[_C_SEQ]
     c[_C_SEQ] = seq + 1.0
     if outage or lost or c[_C_BAD] > 0.0:
@@ -413,9 +391,9 @@ def mission_kernel(
     W,
     gust,
     turb,
-    z,
-    zn,
-    draws,
+    rng_turb,
+    rng_sensors,
+    rngs_link,
     stall_a,
     pl,
     delayed,
@@ -438,15 +416,16 @@ def mission_kernel(
     kept-setpoint loops (attitude mode, attitude and rate time constants, rate limits up and
     down, tau limit); ``F`` the link faults (on, loss, burst, P(bad), P(good), latency,
     jitter, outage us, watch code, at us, height, rotation speed); ``W``, ``gust`` the wind;
-    ``turb`` the Dryden filter and its scratch, ``z`` its noise; ``zn`` the sensor noise;
-    ``draws`` the link's six streams; ``stall_a`` the truth's stall angles; ``pl`` ...
+    ``turb`` the Dryden filter and its scratch; ``rng_turb``, ``rng_sensors`` and
+    ``rngs_link`` the generators the single flight draws from (turbulence; sensor noise; the
+    link's six streams), drawn from in its order; ``stall_a`` the truth's stall angles; ``pl`` ...
     ``kept`` the plant host's, the measurement's and the link's state (module notes). Fills
     ``contacts``, ``acc`` (:attr:`~fw_offboard.summary.SummaryBuilder.acc`), ``run_acc`` and
     ``last`` (the last state given to the controller); returns ``ENDED``, ``TIME_LIMIT`` or
     ``OUT_OF_BUFFER``.
     """
     faulty = F[0] > 0.0
-    ok, st = _measure(pl, S, delayed, meas, zn)
+    ok, st = _measure(pl, S, delayed, meas, rng_sensors)
     if not ok:
         return OUT_OF_BUFFER
     lk[_L_NOW] = st[0]
@@ -472,7 +451,7 @@ def mission_kernel(
         rec_ground, rec_pitch, rec_alt = pl[_GROUND] > 0.0, pl[_PITCH], pl[_ALT]
         deliver = True
         if faulty:  # FaultyLink.send
-            if not _offer(chan, q, 1, lk[_L_NOW], cmd, _outage_now(lk, chan, F), F, draws):
+            if not _offer(chan, q, 1, lk[_L_NOW], cmd, _outage_now(lk, chan, F), F, rngs_link):
                 return OUT_OF_BUFFER
             r = _take(chan, q, 1, lk[_L_NOW])
             deliver = r >= 0
@@ -504,7 +483,7 @@ def mission_kernel(
             W,
             gust,
             turb,
-            z,
+            rng_turb,
             delayed,
             meas,
             contacts,
@@ -540,14 +519,14 @@ def mission_kernel(
             return ENDED
         if st[0] - first_t >= T[3]:
             return TIME_LIMIT
-        ok, got = _measure(pl, S, delayed, meas, zn)  # FaultyLink.receive / EmbeddedLink's
+        ok, got = _measure(pl, S, delayed, meas, rng_sensors)  # FaultyLink.receive / EmbeddedLink's
         if not ok:
             return OUT_OF_BUFFER
         if faulty:
             lk[_L_NOW] = got[0]
             if _watch(lk, got, F) and lk[_L_HAS_START] == 0.0:
                 lk[_L_HAS_START], lk[_L_START] = 1.0, got[0]
-            if not _offer(chan, q, 0, got[0], got, _outage_now(lk, chan, F), F, draws):
+            if not _offer(chan, q, 0, got[0], got, _outage_now(lk, chan, F), F, rngs_link):
                 return OUT_OF_BUFFER
             r = _take(chan, q, 0, got[0])
             if r >= 0:
@@ -592,7 +571,7 @@ def _wind_numbers(cfg: Config) -> tuple[tuple[float, ...], np.ndarray]:
 
 def _channels() -> np.ndarray:
     """Both link directions before the first message (nothing taken yet: -1)."""
-    chan = np.zeros((2, 7))
+    chan = np.zeros((2, _C_SIZE))
     chan[:, _C_LAST] = -1.0
     return chan
 
@@ -628,23 +607,11 @@ def _fault_numbers(cfg: Config) -> tuple[float, ...]:
     )
 
 
-def _draws(cfg: Config, n: int) -> np.ndarray:
-    """FaultyLink's six streams, ``n`` numbers each (rows: loss, burst, jitter of the states,
-    then of the setpoints; those a fault does not use stay zero)."""
-    f = cfg.link
-    out = np.zeros((6, n))
-    if not faults_on(f):
-        return out
-    rngs = [np.random.default_rng(s) for s in np.random.SeedSequence(f.seed).spawn(6)]
-    for d in (0, 1):
-        loss, burst, jitter = rngs[3 * d : 3 * d + 3]
-        if f.loss_prob > 0.0:
-            out[3 * d] = loss.random(n)
-        if f.burst_loss_prob > 0.0:
-            out[3 * d + 1] = burst.random(n)
-        if f.jitter_s > 0.0:
-            out[3 * d + 2] = jitter.uniform(-f.jitter_s, f.jitter_s, n)
-    return out
+def _link_generators(cfg: Config) -> tuple[np.random.Generator, ...]:
+    """FaultyLink's six generators: loss, burst and jitter of the states, then of the
+    setpoints."""
+    seeds = np.random.SeedSequence(cfg.link.seed).spawn(6)
+    return tuple(np.random.default_rng(s) for s in seeds)
 
 
 def fly_compiled(cfg: Config, *, clock: Callable[[], float] = time.perf_counter) -> RunResult:
@@ -671,18 +638,15 @@ def fly_compiled(cfg: Config, *, clock: Callable[[], float] = time.perf_counter)
     pl[_HW] = env.headwind_mps  # the plant's first wind: the config's, uniform
     s0 = (*(float(v) for v in pl[:6]), bool(p0.on_ground))
     pl[_F : _F + 9] = forces_kernel(s0, 0.0, 0.0, False, 0.0, pl[_HW], 0.0, 0.0, P)
-    steps_max = math.ceil(sc.max_time_s / sim.control_dt_s) + 2
     W, gust = _wind_numbers(cfg)
     x_u, x_w, w20 = np.zeros(1), np.zeros((1, 3)), np.zeros(1)
-    z = np.zeros((0, 4))
+    rng_turb = np.random.default_rng(env.seed)
     if W[2] > 0.0:  # WindField's draws: the filter's start, then four per physics step
-        rng = np.random.default_rng(env.seed)
         alt0 = sc.landing_alt_m if sc.name == "landing" else 0.0
         v0 = sc.landing_u_mps if sc.name == "landing" else 0.0
-        start = rng.standard_normal((1, 4))
+        start = rng_turb.standard_normal((1, 4))
         turb = Dryden(env.w20_mps, af.span_m, np.array([alt0]), np.array([v0]), start)
         x_u, x_w, w20 = turb.x_u, turb.x_w, turb.w20_mps
-        z = rng.standard_normal((steps_max * n_sub, 4))
     errors = StateErrors(cfg.sensors)
     S = (
         1.0 if errors.active else 0.0,
@@ -690,9 +654,6 @@ def fly_compiled(cfg: Config, *, clock: Callable[[], float] = time.perf_counter)
         float(errors.latency_us),
         *(float(v) for v in errors.sigmas),
     )
-    zn = np.zeros((0, 6))
-    if errors.noisy:  # six normals a measurement, from the sensors' seed
-        zn = np.random.default_rng(cfg.sensors.seed).standard_normal((steps_max + 2, 6))
     E = kept_loops(cfg)
     t = tables(cfg, estimate_of(cfg.airframe, cfg.estimate), env)
     mem = new_memory()
@@ -716,14 +677,14 @@ def fly_compiled(cfg: Config, *, clock: Callable[[], float] = time.perf_counter)
         _fault_numbers(cfg),
         W,
         gust,
-        (x_u, x_w, w20, np.empty(2), np.empty((1, 3))),
-        z,
-        zn,
-        _draws(cfg, steps_max + 2),
+        (x_u, x_w, w20, np.empty(2), np.empty((1, 3)), np.empty((1, 4))),
+        rng_turb,
+        np.random.default_rng(cfg.sensors.seed),
+        _link_generators(cfg),
         stall_alphas(af.cl0, af.cl_alpha_per_rad, af.cl_max),
         pl,
         np.zeros((MAX_DELAYED, _D_SIZE)),
-        np.zeros(3),
+        np.zeros(2),
         _channels(),
         np.zeros((2, MAX_IN_FLIGHT, _Q_MSG + 11)),
         np.zeros(_LK_SIZE),
