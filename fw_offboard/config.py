@@ -10,6 +10,7 @@ overridden per key (``--set law.k_T=8``); every value is checked, and a bad one 
 from __future__ import annotations
 
 import difflib
+import functools
 import math
 import tomllib
 import types
@@ -231,12 +232,19 @@ def _coerce(key: str, annotation: Any, value: Any) -> Any:
     raise ConfigError(f"{key}: unsupported field type")  # pragma: no cover
 
 
+@functools.cache
+def _hints(cls: type) -> dict[str, Any]:
+    """A config section's field types (evaluated once per class: each evaluation compiles
+    the string annotations again, about 1 ms a config in a campaign)."""
+    return typing.get_type_hints(cls)
+
+
 def apply_overrides(cfg: _Section, values: dict[str, Any], prefix: str = "") -> _Section:
     """Return ``cfg`` with nested ``values`` (as from TOML) applied (types checked).
 
     Cross-field checks wait for :func:`validate`, so overrides may be given in any order.
     """
-    hints = typing.get_type_hints(type(cfg))
+    hints = _hints(type(cfg))
     changes: dict[str, Any] = {}
     for key, value in values.items():
         dotted = f"{prefix}{key}"

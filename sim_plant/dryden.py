@@ -134,7 +134,8 @@ def _expm_into(
     for i in range(n):
         ncols[i] = 0
         for j in range(n):
-            m[i, j] = m[i, j] / scale
+            if s > 0:  # x / 1.0 is x: no division when there is no scaling
+                m[i, j] = m[i, j] / scale
             if m[i, j] != 0.0:
                 cols[i, ncols[i]] = j
                 ncols[i] += 1
@@ -144,7 +145,8 @@ def _expm_into(
         _matmul_sparse_into(term, m, cols, ncols, tmp)
         for i in range(n):
             for j in range(n):
-                term[i, j] = tmp[i, j] / k
+                t = tmp[i, j]
+                term[i, j] = t / k if t != 0.0 else t  # a zero over k is that zero
                 out[i, j] = out[i, j] + term[i, j]
     for _ in range(s):
         _matmul_into(out, out, tmp)
