@@ -53,22 +53,15 @@ def _w_system(t_w: float, t_q: float) -> np.ndarray:
     (1 + sqrt(3) T s) / (1 + T s)^2 driven by white noise of intensity 1 / T (unit
     stationary variance); x3 = w_n / (1 + Tq s) is the q_g filter's lag.
     """
-    A = np.zeros((3, 3))
-    _w_system_into(A, t_w, t_q)
-    return A
-
-
-@kernel
-def _w_system_into(A: np.ndarray, t_w: float, t_q: float) -> None:
-    """:func:`_w_system` into ``A`` (3, 3)."""
     a, c = 1.0 / t_w, 1.0 / t_q
-    A[0, 1] = A[0, 2] = A[1, 2] = 0.0
+    A = np.zeros((3, 3))
     A[0, 0] = -a
     A[1, 0] = a
     A[1, 1] = -a
     A[2, 0] = _SQRT3 * c
     A[2, 1] = (1.0 - _SQRT3) * c
     A[2, 2] = -c
+    return A
 
 
 @kernel
@@ -231,33 +224,15 @@ def dryden_step(
     ``x_u`` (n,), ``x_w`` (n, 3) unit-variance states; ``z`` (n, 4) standard normals;
     ``out`` (n, 3).
     """
-    dryden_step_into(x_u, x_w, alt_m, airspeed_mps, dt_s, z, w20_mps, span_m, out, dryden_scratch())
-
-
-@kernel
-def dryden_scratch():  # type: ignore[no-untyped-def]
-    """The work arrays of :func:`dryden_step_into`, for a caller that steps often."""
-    return (
-        np.empty((3, 3)),
-        np.empty((4, 6, 6)),
-        np.empty((7, 6), dtype=np.int64),
-        np.empty((3, 3)),
-        np.empty((3, 3)),
-        np.empty((3, 3)),
-        np.empty(3),
-    )
-
-
-@kernel
-def dryden_step_into(x_u, x_w, alt_m, airspeed_mps, dt_s, z, w20_mps, span_m, out, work):  # type: ignore[no-untyped-def]
-    """:func:`dryden_step` with its work arrays given (:func:`dryden_scratch`)."""
-    A, scratch, cols, phi, q, L, x = work
+    scratch = np.empty((4, 6, 6))
+    cols = np.empty((7, 6), dtype=np.int64)
+    phi, q, L = np.empty((3, 3)), np.empty((3, 3)), np.empty((3, 3))
+    x = np.empty(3)
     for i in range(x_u.shape[0]):
         t_u, t_w, t_q, k = _times(alt_m[i], airspeed_mps[i], span_m)
         a_u = math.exp(-dt_s / t_u)  # exact for the first-order u filter
         x_u[i] = a_u * x_u[i] + math.sqrt(1.0 - a_u * a_u) * z[i, 0]
-        _w_system_into(A, t_w, t_q)
-        _discretise_into(A, math.sqrt(1.0 / t_w), dt_s, scratch, cols, phi, q)
+        _discretise_into(_w_system(t_w, t_q), math.sqrt(1.0 / t_w), dt_s, scratch, cols, phi, q)
         for r in range(3):  # q + 1e-15 I, as it was written with arrays
             for c in range(3):
                 q[r, c] = q[r, c] + (1e-15 if r == c else 0.0)

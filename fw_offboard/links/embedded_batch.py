@@ -50,7 +50,7 @@ from fw_offboard.runner import RunResult, judged_run, run
 from fw_offboard.state import VehicleState
 from fw_offboard.summary import Acc, SummaryBuilder, observe_of
 from fw_offboard.verdict import ABORTED_PREFIX
-from sim_plant.dryden import Dryden, dryden_scratch, dryden_step_into
+from sim_plant.dryden import Dryden, dryden_step
 from sim_plant.dynamics import plant_constants
 from sim_plant.dynamics_core import EVENT_KINDS, advance_kernel, forces_kernel
 from sim_plant.observe import initial_plant_state
@@ -120,14 +120,14 @@ def _record_contact(contacts, run_acc, kind, ts, x, airspeed, pitch, sink):
 
 
 @kernel
-def _wind(t_s, alt, on_ground, airspeed, dt_s, W, gust, x_u, x_w, w20, z, buf, out, work):
+def _wind(t_s, alt, on_ground, airspeed, dt_s, W, gust, x_u, x_w, w20, z, buf, out):
     """The wind of one physics step: WindField.sample's order (profile, turbulence, gust)."""
     head = mean_headwind_of(W[0], W[1] > 0.0, alt)
     up = 0.0
     q_g = 0.0
     if W[2] > 0.0:
         buf[0], buf[1] = alt, airspeed
-        dryden_step_into(x_u, x_w, buf[0:1], buf[1:2], dt_s, z, w20, W[3], out, work)
+        dryden_step(x_u, x_w, buf[0:1], buf[1:2], dt_s, z, w20, W[3], out)
         head -= out[0, 0]  # u_g: air moving along +x, a tailwind
         up -= out[0, 1]
         q_g = out[0, 2]
@@ -157,27 +157,14 @@ def _plant_step(pl, thrust, tau, with_forces, P, T, W, gust, turb, rng, contacts
     """Plant.step: the wind of the step (its four turbulence normals drawn from ``rng`` as
     WindField draws them), the dynamics, the contact events, the time."""
     dt_s, dt_us = T[0], T[1]
-    x_u, x_w, w20, buf, out, z, work = turb
+    x_u, x_w, w20, buf, out, z = turb
     t0 = pl[_T_US]
     pl[_IN_T], pl[_IN_TAU] = thrust, tau
     if W[2] > 0.0:
         for j in range(4):
             z[0, j] = rng.standard_normal()
     hw, up, qg = _wind(
-        t0 * 1e-6,
-        pl[_ALT],
-        pl[_GROUND] > 0.0,
-        pl[_F],
-        dt_s,
-        W,
-        gust,
-        x_u,
-        x_w,
-        w20,
-        z,
-        buf,
-        out,
-        work,
+        t0 * 1e-6, pl[_ALT], pl[_GROUND] > 0.0, pl[_F], dt_s, W, gust, x_u, x_w, w20, z, buf, out
     )
     pl[_HW], pl[_UP], pl[_QG] = hw, up, qg
     s, _T, n_ev, ev, f = advance_kernel(_state_of(pl), thrust, tau, False, 0.0, dt_s, hw, up, qg, P)
@@ -690,7 +677,7 @@ def fly_compiled(cfg: Config, *, clock: Callable[[], float] = time.perf_counter)
         _fault_numbers(cfg),
         W,
         gust,
-        (x_u, x_w, w20, np.empty(2), np.empty((1, 3)), np.empty((1, 4)), dryden_scratch()),
+        (x_u, x_w, w20, np.empty(2), np.empty((1, 3)), np.empty((1, 4))),
         rng_turb,
         np.random.default_rng(cfg.sensors.seed),
         _link_generators(cfg),
