@@ -14,17 +14,15 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import numpy as np
-
 from fw_offboard.airframe import estimate_of, stall_speed_mps
 from fw_offboard.config import Config
-from fw_offboard.controller_core import (
+from fw_offboard.controller_core import controller_step
+from fw_offboard.controller_phase import controller_done, controller_start
+from fw_offboard.controller_tables import (
     PATH_SLOTS,
     WHY_TAKEOFF,
     Mem,
-    controller_done,
-    controller_start,
-    controller_step,
+    abort_words,
     decision_words,
     new_memory,
     state_tuple,
@@ -34,16 +32,6 @@ from fw_offboard.guidance import GlidePath
 from fw_offboard.records import LawRecord, Phase
 from fw_offboard.reference import Speeds
 from fw_offboard.state import Command, VehicleState
-
-#: The constants array and the law, gain, outer-loop, phase and approach-check tuples.
-KernelTables = tuple[
-    np.ndarray,
-    tuple[float, ...],
-    tuple[float, ...],
-    tuple[float, ...],
-    tuple[float, ...],
-    tuple[float, ...],
-]
 
 
 @dataclass(frozen=True, slots=True)
@@ -109,26 +97,10 @@ class UnifiedController:
         approach was abandoned and the aircraft has held for the hold time)."""
         return bool(controller_done(self._mem, self._konst))
 
-    @property
-    def memory(self) -> np.ndarray:
-        """The compiled step's memory (:class:`~fw_offboard.controller_core.Mem`), live."""
-        return self._mem
-
-    @property
-    def kernel_tables(self) -> KernelTables:
-        """What :func:`~fw_offboard.controller_core.controller_step` takes after the memory
-        and the state: the constants array, then the component kernels' tuples."""
-        return (self._konst, *self._tables)
-
     def _put_in_words(self) -> None:
-        m = self._mem
-        why = decision_words(self.cfg, m)
-        if int(m[Mem.WHY_KIND]) == WHY_TAKEOFF:
-            self.abort_reason = f"rejected take-off: {why}"
-            return
-        self.go_arounds.append(why)
-        if m[Mem.ABANDONED] > 0.0:
-            self.abort_reason = f"approach abandoned ({why}), holding"
+        if int(self._mem[Mem.WHY_KIND]) != WHY_TAKEOFF:
+            self.go_arounds.append(decision_words(self.cfg, self._mem))
+        self.abort_reason = abort_words(self.cfg, self._mem) or self.abort_reason
 
     def step(self, st: VehicleState) -> ControlStep:
         """One control step at measured state ``st``.

@@ -32,23 +32,35 @@ import numpy as np
 
 from fw_offboard.airframe import estimate_of, stall_alphas, stall_speed_mps, truth_of
 from fw_offboard.config import Config, trigger_time_s
-from fw_offboard.controller_core import (
-    WHY_TAKEOFF,
-    Mem,
-    controller_done,
-    controller_start,
-    controller_step,
-    decision_words,
-    new_memory,
-    tables,
-)
+from fw_offboard.controller_core import controller_step
+from fw_offboard.controller_phase import controller_done, controller_start
+from fw_offboard.controller_tables import Mem, abort_words, new_memory, tables
 from fw_offboard.jit import kernel
 from fw_offboard.links.embedded import EmbeddedLink, kept_loops, kept_tau_of
-from fw_offboard.links.faults import TriggerWatch, faults_on, with_faults
+from fw_offboard.links.faults import with_faults
+from fw_offboard.links.faults_core import (
+    C_LAST,
+    C_SEQ,
+    CMD_SIZE,
+    L_HAS_CMD,
+    L_HAS_START,
+    L_NOW,
+    L_START,
+    LK_SIZE,
+    Q_MSG,
+    fault_numbers,
+    link_generators,
+    new_channels,
+    offer_of,
+    outage_now_of,
+    take_of,
+    watch_of,
+)
 from fw_offboard.records import ContactEvent, Phase
 from fw_offboard.runner import RunResult, judged_run, run
 from fw_offboard.state import VehicleState
-from fw_offboard.summary import Acc, SummaryBuilder, observe_of
+from fw_offboard.summary import SummaryBuilder
+from fw_offboard.summary_observe import Acc, observe_of
 from fw_offboard.verdict import ABORTED_PREFIX
 from sim_plant.dryden import Dryden, dryden_step
 from sim_plant.dynamics import plant_constants
@@ -82,30 +94,6 @@ _PL_SIZE = _F + 9
 _D_T, _D_STATE, _D_F, _D_SIZE = 0, 1, 8, 17
 # The measurement's bookkeeping (``meas``): first row kept, rows kept.
 _M_HEAD, _M_COUNT = range(2)
-# One link direction (``chan`` rows): Gilbert state, next sequence number, last taken, queued.
-_C_BAD, _C_SEQ, _C_LAST, _C_N, _C_SIZE = range(5)
-# Queue rows: arrival us, sequence number, then the message (a state tuple or a command).
-_Q_ARRIVAL, _Q_SEQ, _Q_MSG = 0, 1, 2
-# The link's own state (``lk``): outage start known, its time, in an outage; the trigger
-# watch (first time known, its time, a previous state, its altitude, fired); the embedded
-# link's last command known (it is in ``kept``); the link time now.
-(
-    _L_HAS_START,
-    _L_START,
-    _L_IN_OUTAGE,
-    _L_T0_HAS,
-    _L_T0,
-    _L_PREV_HAS,
-    _L_PREV_ALT,
-    _L_FIRED,
-    _L_HAS_CMD,
-    _L_NOW,
-    _LK_SIZE,
-) = range(11)
-# A command as the link carries it: timestamp, thrust, tau, pitch-rate setpoint, pitch setpoint.
-_CMD_SIZE = 5
-# Trigger watch codes (``F`` tuple).
-_WATCH_NONE, _WATCH_TIME, _WATCH_ROTATION, _WATCH_HEIGHT = 0, 1, 2, 3
 
 
 @kernel
@@ -283,98 +271,6 @@ def _period(
 
 
 @kernel
-def _offer(chan, q, d, now, msg, outage, F, rngs):
-    """Channel.offer of ``msg`` (a tuple) at ``now``: the draws (from direction ``d``'s loss,
-    burst and jitter generators in ``rngs``), then on its way or lost."""
-    c = chan[d]
-    lost = F[1] > 0.0 and rngs[3 * d].random() < F[1]
-    if F[2] > 0.0:
-        u = rngs[3 * d + 1].random()
-        bad = u >= F[4] if c[_C_BAD] > 0.0 else u < F[3]
-        c[_C_BAD] = 1.0 if bad else 0.0
-    delay_s = F[5]
-    if F[6] > 0.0:
-        delay_s += rngs[3 * d + 2].uniform(-F[6], F[6])
-    seq = c[_C_SEQ]
-    c[_C_SEQ] = seq + 1.0
-    if outage or lost or c[_C_BAD] > 0.0:
-        return True
-    n = int(c[_C_N])
-    if n >= q.shape[1] - 1:  # the last row is _take's
-        return False
-    delay_us = round(delay_s * 1e6)
-    q[d, n, _Q_ARRIVAL] = now + (delay_us if delay_us > 0 else 0)
-    q[d, n, _Q_SEQ] = seq
-    for k in range(len(msg)):
-        q[d, n, _Q_MSG + k] = msg[k]
-    c[_C_N] = n + 1
-    return True
-
-
-@kernel
-def _take(chan, q, d, now):
-    """Channel.take: the queue row (moved to the end) of the newest message arrived by
-    ``now`` and newer than the last taken, or -1."""
-    c = chan[d]
-    n = int(c[_C_N])
-    newest, newest_seq = -1, -1.0
-    for r in range(n):
-        if q[d, r, _Q_ARRIVAL] <= now and q[d, r, _Q_SEQ] > newest_seq:
-            newest, newest_seq = r, q[d, r, _Q_SEQ]
-    if newest < 0:
-        return -1
-    kept = q.shape[1] - 1  # the taken one's row: the last, free since the queue is shorter
-    q[d, kept] = q[d, newest]
-    w = 0
-    for r in range(n):  # what has not arrived stays, in order
-        if q[d, r, _Q_ARRIVAL] > now:
-            if w != r:
-                q[d, w] = q[d, r]
-            w += 1
-    c[_C_N] = w
-    if newest_seq <= c[_C_LAST]:
-        return -1  # stale: a newer one was taken before
-    c[_C_LAST] = newest_seq
-    return kept
-
-
-@kernel
-def _outage_now(lk, chan, F):
-    """FaultyLink._outage_now at the link time ``lk``'s caller gave (drops what is on its
-    way when an outage starts)."""
-    now = lk[_L_NOW]
-    on = lk[_L_HAS_START] > 0.0 and lk[_L_START] <= now < lk[_L_START] + F[7]
-    if on and lk[_L_IN_OUTAGE] == 0.0:
-        chan[0, _C_N] = 0.0
-        chan[1, _C_N] = 0.0
-    lk[_L_IN_OUTAGE] = 1.0 if on else 0.0
-    return on
-
-
-@kernel
-def _watch(lk, st, F):
-    """TriggerWatch.update with the measured state ``st``: True where the trigger happens."""
-    prev_has, prev_alt = lk[_L_PREV_HAS] > 0.0, lk[_L_PREV_ALT]
-    lk[_L_PREV_HAS], lk[_L_PREV_ALT] = 1.0, st[2]
-    if lk[_L_T0_HAS] == 0.0:
-        lk[_L_T0_HAS], lk[_L_T0] = 1.0, st[0]
-    if lk[_L_FIRED] > 0.0:
-        return False
-    code = F[8]
-    hit = False
-    if code == _WATCH_TIME:
-        hit = st[0] - lk[_L_T0] >= F[9]
-    elif code == _WATCH_ROTATION:
-        hit = st[10] > 0.0 and st[8] >= F[11]
-    elif code == _WATCH_HEIGHT:
-        h = F[10]
-        hit = prev_has and prev_alt > h >= st[2] and st[4] < 0.0
-    if hit:
-        lk[_L_FIRED] = 1.0
-    return hit
-
-
-@kernel
 def mission_kernel(
     mem,
     K,
@@ -428,13 +324,13 @@ def mission_kernel(
     ok, st = _measure(pl, S, delayed, meas, rng_sensors)
     if not ok:
         return OUT_OF_BUFFER
-    lk[_L_NOW] = st[0]
+    lk[L_NOW] = st[0]
     if faulty:
-        if _watch(lk, st, F) and lk[_L_HAS_START] == 0.0:
-            lk[_L_HAS_START], lk[_L_START] = 1.0, st[0]
-        _outage_now(lk, chan, F)
-        chan[0, _C_LAST] = chan[0, _C_SEQ]  # the first state always gets through
-        chan[0, _C_SEQ] += 1.0
+        if watch_of(lk, st, F) and lk[L_HAS_START] == 0.0:
+            lk[L_HAS_START], lk[L_START] = 1.0, st[0]
+        outage_now_of(lk, chan, F)
+        chan[0, C_LAST] = chan[0, C_SEQ]  # the first state always gets through
+        chan[0, C_SEQ] += 1.0
     for k in range(11):
         last[k] = st[k]
     controller_start(mem, st, K)
@@ -451,20 +347,20 @@ def mission_kernel(
         rec_ground, rec_pitch, rec_alt = pl[_GROUND] > 0.0, pl[_PITCH], pl[_ALT]
         deliver = True
         if faulty:  # FaultyLink.send
-            if not _offer(chan, q, 1, lk[_L_NOW], cmd, _outage_now(lk, chan, F), F, rngs_link):
+            if not offer_of(chan, q, 1, lk[L_NOW], cmd, outage_now_of(lk, chan, F), F, rngs_link):
                 return OUT_OF_BUFFER
-            r = _take(chan, q, 1, lk[_L_NOW])
+            r = take_of(chan, q, 1, lk[L_NOW])
             deliver = r >= 0
             if deliver:
                 c = q[1, r]
-                cmd = (c[_Q_MSG], c[_Q_MSG + 1], c[_Q_MSG + 2], c[_Q_MSG + 3], c[_Q_MSG + 4])
+                cmd = (c[Q_MSG], c[Q_MSG + 1], c[Q_MSG + 2], c[Q_MSG + 3], c[Q_MSG + 4])
         if deliver:  # EmbeddedLink.send
-            lk[_L_HAS_CMD] = 1.0
-            for k in range(_CMD_SIZE):
+            lk[L_HAS_CMD] = 1.0
+            for k in range(CMD_SIZE):
                 kept[k] = cmd[k]
             follow = cmd[0] < pl[_T_US]  # computed on an older state
             thrust, tau = cmd[1], cmd[2]
-        elif lk[_L_HAS_CMD] > 0.0:  # EmbeddedLink.hold: the last command kept
+        elif lk[L_HAS_CMD] > 0.0:  # EmbeddedLink.hold: the last command kept
             follow = True
             cmd = (kept[0], kept[1], kept[2], kept[3], kept[4])
         else:  # nothing yet: the inputs in force
@@ -523,14 +419,14 @@ def mission_kernel(
         if not ok:
             return OUT_OF_BUFFER
         if faulty:
-            lk[_L_NOW] = got[0]
-            if _watch(lk, got, F) and lk[_L_HAS_START] == 0.0:
-                lk[_L_HAS_START], lk[_L_START] = 1.0, got[0]
-            if not _offer(chan, q, 0, got[0], got, _outage_now(lk, chan, F), F, rngs_link):
+            lk[L_NOW] = got[0]
+            if watch_of(lk, got, F) and lk[L_HAS_START] == 0.0:
+                lk[L_HAS_START], lk[L_START] = 1.0, got[0]
+            if not offer_of(chan, q, 0, got[0], got, outage_now_of(lk, chan, F), F, rngs_link):
                 return OUT_OF_BUFFER
-            r = _take(chan, q, 0, got[0])
+            r = take_of(chan, q, 0, got[0])
             if r >= 0:
-                m = q[0, r, _Q_MSG:]
+                m = q[0, r, Q_MSG:]
                 st = (m[0], m[1], m[2], m[3], m[4], m[5], m[6], m[7], m[8], m[9], m[10])
         else:
             st = got
@@ -567,51 +463,6 @@ def _wind_numbers(cfg: Config) -> tuple[tuple[float, ...], np.ndarray]:
     if start is not None:
         gust[0], gust[1] = 1.0, start
     return W, gust
-
-
-def _channels() -> np.ndarray:
-    """Both link directions before the first message (nothing taken yet: -1)."""
-    chan = np.zeros((2, _C_SIZE))
-    chan[:, _C_LAST] = -1.0
-    return chan
-
-
-def _fault_numbers(cfg: Config) -> tuple[float, ...]:
-    """The link faults' numbers for :func:`mission_kernel` (``F``)."""
-    f = cfg.link
-    on = faults_on(f)
-    pi, r = f.burst_loss_prob, 1.0 / f.burst_length_mean
-    watch, at_us, height, vr = _WATCH_NONE, 0.0, 0.0, 0.0
-    if on and f.outage_s > 0.0:
-        w = TriggerWatch(f.outage_at, cfg)
-        vr = w.vr_mps
-        if w.at_us is not None:
-            watch, at_us = _WATCH_TIME, float(w.at_us)
-        elif w.event == "rotation":
-            watch = _WATCH_ROTATION
-        elif w.event is not None:
-            watch, height = _WATCH_HEIGHT, w.height_m[w.event]
-    return (
-        1.0 if on else 0.0,
-        f.loss_prob,
-        f.burst_loss_prob,
-        r * pi / (1.0 - pi),
-        r,
-        f.latency_s,
-        f.jitter_s,
-        float(round(f.outage_s * 1e6)),
-        float(watch),
-        at_us,
-        height,
-        vr,
-    )
-
-
-def _link_generators(cfg: Config) -> tuple[np.random.Generator, ...]:
-    """FaultyLink's six generators: loss, burst and jitter of the states, then of the
-    setpoints."""
-    seeds = np.random.SeedSequence(cfg.link.seed).spawn(6)
-    return tuple(np.random.default_rng(s) for s in seeds)
 
 
 def fly_compiled(cfg: Config, *, clock: Callable[[], float] = time.perf_counter) -> RunResult:
@@ -674,21 +525,21 @@ def fly_compiled(cfg: Config, *, clock: Callable[[], float] = time.perf_counter)
         timing,
         S,
         E,
-        _fault_numbers(cfg),
+        fault_numbers(cfg),
         W,
         gust,
         (x_u, x_w, w20, np.empty(2), np.empty((1, 3)), np.empty((1, 4))),
         rng_turb,
         np.random.default_rng(cfg.sensors.seed),
-        _link_generators(cfg),
+        link_generators(cfg),
         stall_alphas(af.cl0, af.cl_alpha_per_rad, af.cl_max),
         pl,
         np.zeros((MAX_DELAYED, _D_SIZE)),
         np.zeros(2),
-        _channels(),
-        np.zeros((2, MAX_IN_FLIGHT, _Q_MSG + 11)),
-        np.zeros(_LK_SIZE),
-        np.zeros(_CMD_SIZE),
+        new_channels(),
+        np.zeros((2, MAX_IN_FLIGHT, Q_MSG + 11)),
+        np.zeros(LK_SIZE),
+        np.zeros(CMD_SIZE),
         contacts,
         summary.acc,
         run_acc,
@@ -737,11 +588,7 @@ def _judge(
     completed, reason = False, "time limit reached"
     if code == ENDED:
         if mem[Mem.ABORTED] > 0.0:  # the last decision was the one that ended it
-            why = decision_words(cfg, mem)
-            if int(mem[Mem.WHY_KIND]) == WHY_TAKEOFF:
-                reason = f"{ABORTED_PREFIX}: rejected take-off: {why}"
-            else:
-                reason = f"{ABORTED_PREFIX}: approach abandoned ({why}), holding"
+            reason = f"{ABORTED_PREFIX}: {abort_words(cfg, mem)}"
         else:
             reason, completed = f"{cfg.scenario.name} complete", True
     return judged_run(summary, cfg, wall_s, int(run_acc[_STEPS]), completed, reason)
