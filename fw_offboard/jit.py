@@ -12,15 +12,29 @@ Start-up: numba's first kernel call loads its registries, and one of them
 that registry with the probe failing fast (numba then leaves those two out of nopython mode
 for the process). Set ``FW_OFFBOARD_NUMBA_BLAS=1`` to keep numba's probe, e.g. when your own
 kernels in the same process need ``np.dot``; nothing changes where scipy.linalg is already imported.
+
+The on-disk cache: numba checks a cached kernel against its own file only, yet a kernel
+carries the kernels it calls and the module constants it reads compiled into it (the
+compiled mission holds the law, the plant and the Dryden filters). A change to the law would
+leave the compiled mission flying the old law. So the cache lives in a directory named for a
+digest of every source file of ``fw_offboard`` and ``sim_plant``: any change there compiles
+anew (once, about 15 s) into a fresh directory. The directory is under ``NUMBA_CACHE_DIR``
+when that is set, else under ``~/.cache/fw-offboard/numba`` (``XDG_CACHE_HOME`` if set);
+digest directories unused for a week are removed.
 """
 
 from __future__ import annotations
 
 import ctypes
+import hashlib
+import importlib.util
 import operator
 import os
+import shutil
 import sys
+import time
 from collections.abc import Callable
+from pathlib import Path
 from typing import Any, TypeVar, cast
 
 import numba
@@ -39,11 +53,61 @@ def _load_registries_without_blas_probe() -> None:
 
 _load_registries_without_blas_probe()
 
+#: Digest directories of the kernel cache not used for this long are removed.
+_STALE_CACHE_S = 7 * 86400.0
+
+
+def _package_roots() -> list[Path]:
+    """The folders of the two packages whose kernels compile into each other."""
+    roots = []
+    for name in ("fw_offboard", "sim_plant"):
+        spec = importlib.util.find_spec(name)
+        if spec is not None and spec.submodule_search_locations:
+            roots.append(Path(next(iter(spec.submodule_search_locations))))
+    return roots
+
+
+def sources_digest(roots: list[Path]) -> str:
+    """A digest of every ``.py`` file under ``roots`` (names and bytes).
+
+    Parameters
+    ----------
+    roots
+        Package folders, e.g. those of ``fw_offboard`` and ``sim_plant``.
+    """
+    h = hashlib.blake2b(digest_size=8)
+    for root in roots:
+        for path in sorted(root.rglob("*.py")):
+            h.update(str(path.relative_to(root.parent)).encode())
+            h.update(path.read_bytes())
+    return h.hexdigest()
+
+
+def _use_cache_for_these_sources() -> None:
+    base = os.environ.get("NUMBA_CACHE_DIR") or os.path.join(
+        os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache"),
+        "fw-offboard",
+        "numba",
+    )
+    here = Path(base) / f"src-{sources_digest(_package_roots())}"
+    try:
+        here.mkdir(parents=True, exist_ok=True)
+        os.utime(here)
+        for old in Path(base).glob("src-*"):
+            if old != here and time.time() - old.stat().st_mtime > _STALE_CACHE_S:
+                shutil.rmtree(old, ignore_errors=True)
+    except OSError:
+        return  # not writable: numba's own default (beside the modules, or none)
+    numba.config.CACHE_DIR = str(here)
+
+
+_use_cache_for_these_sources()
+
 F = TypeVar("F", bound=Callable[..., Any])
 
 
 def kernel(fn: F) -> F:
-    """Compile ``fn`` in nopython mode, cached on disk next to its module."""
+    """Compile ``fn`` in nopython mode, cached on disk for these sources (module notes)."""
     return cast(F, numba.njit(cache=True, nogil=True)(fn))
 
 

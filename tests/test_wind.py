@@ -149,3 +149,27 @@ def test_the_wind_fields_turbulence_is_the_one_draw_per_step_stream():
         ug, wg, qg = ref.step(np.array([alt]), np.array([speed]), 0.01, rng.standard_normal((1, 4)))
         assert (got.updraft_mps, got.q_gust_radps) == (-float(wg[0]), float(qg[0]))
         assert got.headwind_mps == mean_headwind_mps(cfg.environment, alt) - float(ug[0])
+
+
+@pytest.mark.parametrize("dt", [0.001, 0.02, 0.2, 1.0])
+def test_dryden_discretisation_is_the_exact_one(dt):
+    """The w/q filter's step against what it must be: the transition's closed-form entries,
+    and the noise covariance that keeps the stationary covariance P stationary,
+    P = phi P phi' + q (Lyapunov), for close and for distinct poles."""
+    from sim_plant.dryden import _discretise, _stationary, _w_system
+
+    for t_w, t_q in [(0.3, 0.17), (2.0, 0.2), (0.25, 0.25 * (1 + 1e-7)), (5.0, 5.0)]:
+        a, c = 1.0 / t_w, 1.0 / t_q
+        (f00, f10, f11, f20, f21, f22), q6 = _discretise(a, c, math.sqrt(a), dt)
+        ea, ec = math.exp(-a * dt), math.exp(-c * dt)
+        assert (f00, f10, f11, f22) == pytest.approx((ea, a * dt * ea, ea, ec), rel=1e-13)
+        if abs(a - c) > 0.1 * a:  # the divided difference is well conditioned here
+            f21_exact = (1.0 - math.sqrt(3.0)) * c * (ea - ec) / (c - a)
+            assert f21 == pytest.approx(f21_exact, rel=1e-12)
+        phi = np.array([[f00, 0, 0], [f10, f11, 0], [f20, f21, f22]])
+        q = np.zeros((3, 3))
+        q[np.tril_indices(3)] = q6
+        q = q + np.tril(q, -1).T
+        P = _stationary(_w_system(t_w, t_q), math.sqrt(a))
+        assert np.abs(P - phi @ P @ phi.T - q).max() <= 1e-10 * np.abs(q).max()
+        assert np.all(np.linalg.eigvalsh(q + 1e-15 * np.eye(3)) > 0)
