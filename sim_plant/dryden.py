@@ -13,7 +13,7 @@ stationary distribution. The frozen-field assumption needs airspeed: below
 The step is one compiled kernel (:func:`dryden_step`) looping over aircraft, each with its
 own discretisation, so an aircraft's gusts do not depend on the others in its batch. The
 3x3 matrices are kept as scalars (lower triangles): the step allocates nothing, and a
-compiled mission pays about 0.2 us for it where the 6x6 Van Loan exponential cost 4 us.
+compiled mission pays about 0.3 us for it where the 6x6 Van Loan exponential cost 4.5 us.
 """
 
 from __future__ import annotations
