@@ -10,10 +10,11 @@ filters run on unit-variance states that the current sigmas scale, and start fro
 stationary distribution. The frozen-field assumption needs airspeed: below
 :data:`MIN_TURBULENCE_AIRSPEED_MPS` that floor is used.
 
-The step is one compiled kernel (:func:`dryden_step`) looping over aircraft, each with its
-own discretisation, so an aircraft's gusts do not depend on the others in its batch. The
-3x3 matrices are kept as scalars (lower triangles): the step allocates nothing, and a
-compiled mission pays about 0.3 us for it where the 6x6 Van Loan exponential cost 4.5 us.
+The step is one compiled kernel of scalars (:func:`dryden_advance`), and
+:func:`dryden_step` loops it over aircraft, each with its own discretisation, so an
+aircraft's gusts do not depend on the others in its batch. The 3x3 matrices are kept as
+scalars (lower triangles): the step allocates nothing, and a compiled mission pays about
+0.3 us for it where the 6x6 Van Loan exponential cost 4.5 us.
 """
 
 from __future__ import annotations
@@ -152,6 +153,53 @@ def _discretise(
 
 
 @kernel
+def dryden_advance(
+    x_u: float,
+    x0: float,
+    x1: float,
+    x2: float,
+    alt_m: float,
+    airspeed_mps: float,
+    dt_s: float,
+    z0: float,
+    z1: float,
+    z2: float,
+    z3: float,
+    w20_mps: float,
+    span_m: float,
+) -> tuple[float, float, float, float, float, float, float]:
+    """One aircraft's filters advanced by ``dt_s`` with the standard normals ``z0..z3``:
+    the new states ``(x_u, x0, x1, x2)`` and ``(u_g, w_g, q_g)`` after the step.
+
+    ``x_u`` is the unit-variance u filter, ``x0..x2`` the w/q filter (:func:`_w_system`). A
+    function of scalars, so a compiled caller passes no arrays (each one passed costs numba
+    a reference count in and out).
+    """
+    t_u, t_w, t_q, k = _times(alt_m, airspeed_mps, span_m)
+    a_u = math.exp(-dt_s / t_u)  # exact for the first-order u filter
+    x_u = a_u * x_u + math.sqrt(1.0 - a_u * a_u) * z0
+    phi, q = _discretise(1.0 / t_w, 1.0 / t_q, math.sqrt(1.0 / t_w), dt_s)
+    f00, f10, f11, f20, f21, f22 = phi
+    # Cholesky factor of q + 1e-15 I (the floor keeps it definite at tiny steps)
+    l00 = math.sqrt(q[0] + 1e-15)
+    l10 = q[1] / l00
+    l11 = math.sqrt(q[2] + 1e-15 - l10 * l10)
+    l20 = q[3] / l00
+    l21 = (q[4] - l20 * l10) / l11
+    l22 = math.sqrt(q[5] + 1e-15 - l20 * l20 - l21 * l21)
+    n0 = f00 * x0 + l00 * z1
+    n1 = f10 * x0 + f11 * x1 + l10 * z1 + l11 * z2
+    n2 = f20 * x0 + f21 * x1 + f22 * x2 + l20 * z1 + l21 * z2 + l22 * z3
+    v = max(airspeed_mps, MIN_TURBULENCE_AIRSPEED_MPS)
+    sigma_w = 0.1 * w20_mps
+    w_n = _SQRT3 * n0 + (1.0 - _SQRT3) * n1
+    u_g = sigma_w / k**0.4 * x_u
+    w_g = sigma_w * w_n
+    q_g = -sigma_w * (w_n - n2) / (v * t_q)
+    return x_u, n0, n1, n2, u_g, w_g, q_g
+
+
+@kernel
 def dryden_step(
     x_u: np.ndarray,
     x_w: np.ndarray,
@@ -166,32 +214,24 @@ def dryden_step(
     """Advance every aircraft's filters by ``dt_s`` in place; (u_g, w_g, q_g) into ``out``.
 
     ``x_u`` (n,), ``x_w`` (n, 3) unit-variance states; ``z`` (n, 4) standard normals;
-    ``out`` (n, 3).
+    ``out`` (n, 3). Each aircraft is :func:`dryden_advance`.
     """
     for i in range(x_u.shape[0]):
-        t_u, t_w, t_q, k = _times(alt_m[i], airspeed_mps[i], span_m)
-        a_u = math.exp(-dt_s / t_u)  # exact for the first-order u filter
-        x_u[i] = a_u * x_u[i] + math.sqrt(1.0 - a_u * a_u) * z[i, 0]
-        phi, q = _discretise(1.0 / t_w, 1.0 / t_q, math.sqrt(1.0 / t_w), dt_s)
-        f00, f10, f11, f20, f21, f22 = phi
-        # Cholesky factor of q + 1e-15 I (the floor keeps it definite at tiny steps)
-        l00 = math.sqrt(q[0] + 1e-15)
-        l10 = q[1] / l00
-        l11 = math.sqrt(q[2] + 1e-15 - l10 * l10)
-        l20 = q[3] / l00
-        l21 = (q[4] - l20 * l10) / l11
-        l22 = math.sqrt(q[5] + 1e-15 - l20 * l20 - l21 * l21)
-        x0, x1, x2 = x_w[i, 0], x_w[i, 1], x_w[i, 2]
-        z1, z2, z3 = z[i, 1], z[i, 2], z[i, 3]
-        x_w[i, 0] = f00 * x0 + l00 * z1
-        x_w[i, 1] = f10 * x0 + f11 * x1 + l10 * z1 + l11 * z2
-        x_w[i, 2] = f20 * x0 + f21 * x1 + f22 * x2 + l20 * z1 + l21 * z2 + l22 * z3
-        v = max(airspeed_mps[i], MIN_TURBULENCE_AIRSPEED_MPS)
-        sigma_w = 0.1 * w20_mps[i]
-        w_n = _SQRT3 * x_w[i, 0] + (1.0 - _SQRT3) * x_w[i, 1]
-        out[i, 0] = sigma_w / k**0.4 * x_u[i]
-        out[i, 1] = sigma_w * w_n
-        out[i, 2] = -sigma_w * (w_n - x_w[i, 2]) / (v * t_q)
+        x_u[i], x_w[i, 0], x_w[i, 1], x_w[i, 2], out[i, 0], out[i, 1], out[i, 2] = dryden_advance(
+            x_u[i],
+            x_w[i, 0],
+            x_w[i, 1],
+            x_w[i, 2],
+            alt_m[i],
+            airspeed_mps[i],
+            dt_s,
+            z[i, 0],
+            z[i, 1],
+            z[i, 2],
+            z[i, 3],
+            w20_mps[i],
+            span_m,
+        )
 
 
 def _row(values: np.ndarray | float, n: int) -> np.ndarray:

@@ -62,7 +62,7 @@ from fw_offboard.state import VehicleState
 from fw_offboard.summary import SummaryBuilder
 from fw_offboard.summary_observe import Acc, observe_of
 from fw_offboard.verdict import ABORTED_PREFIX
-from sim_plant.dryden import Dryden, dryden_step
+from sim_plant.dryden import Dryden, dryden_advance
 from sim_plant.dynamics import plant_constants
 from sim_plant.dynamics_core import EVENT_KINDS, advance_kernel, forces_kernel
 from sim_plant.observe import initial_plant_state
@@ -86,14 +86,20 @@ _PLAN_HAS, _PLAN_FIRST, _PLAN_LAST, _STEPS, _N_CONTACTS, _RUN_ACC_SIZE = range(6
 ENDED, TIME_LIMIT, OUT_OF_BUFFER = 0, 1, 2
 
 # The plant host's state (``pl``): the state, sim time, the wind of the last step, the
-# inputs in force, the forces at the end of the last full step.
+# inputs in force, the forces at the end of the last full step; then the gust's state, the
+# Dryden filters' and the measurement's bookkeeping. One array, because numba counts a
+# reference in and out for each array a kernel is given, and these are given every step.
 _X, _ALT, _U, _W, _PITCH, _Q, _GROUND, _T_US, _HW, _UP, _QG, _IN_T, _IN_TAU = range(13)
 _F = 13  # 9 forces: airspeed, alpha, lift, drag, R, friction, tau, climb rate, ground speed
-_PL_SIZE = _F + 9
+# the gust: started, its start time s, a last height kept, that height m
+_G_ON, _G_T0, _G_HAS_ALT, _G_ALT = range(_F + 9, _F + 13)
+# the Dryden filters' unit-variance states (u; w/q: three) and their W20
+_TB_U, _TB_W0, _TB_W1, _TB_W2, _TB_W20 = range(_F + 13, _F + 18)
+# the measurement's latency buffer: its first row kept, rows kept
+_M_HEAD, _M_COUNT = _F + 18, _F + 19
+_PL_SIZE = _F + 20
 # A truth kept for the sensor latency (a row of ``delayed``): time, the state, the forces.
 _D_T, _D_STATE, _D_F, _D_SIZE = 0, 1, 8, 17
-# The measurement's bookkeeping (``meas``): first row kept, rows kept.
-_M_HEAD, _M_COUNT = range(2)
 
 
 @kernel
@@ -108,30 +114,44 @@ def _record_contact(contacts, run_acc, kind, ts, x, airspeed, pitch, sink):
 
 
 @kernel
-def _wind(t_s, alt, on_ground, airspeed, dt_s, W, gust, x_u, x_w, w20, z, buf, out):
-    """The wind of one physics step: WindField.sample's order (profile, turbulence, gust)."""
+def _wind(pl, t_s, alt, on_ground, airspeed, dt_s, W, z):
+    """The wind of one physics step: WindField.sample's order (profile, turbulence, gust);
+    ``z`` the step's four turbulence normals."""
     head = mean_headwind_of(W[0], W[1] > 0.0, alt)
     up = 0.0
     q_g = 0.0
     if W[2] > 0.0:
-        buf[0], buf[1] = alt, airspeed
-        dryden_step(x_u, x_w, buf[0:1], buf[1:2], dt_s, z, w20, W[3], out)
-        head -= out[0, 0]  # u_g: air moving along +x, a tailwind
-        up -= out[0, 1]
-        q_g = out[0, 2]
+        x_u, x0, x1, x2, u_g, w_g, q_g = dryden_advance(
+            pl[_TB_U],
+            pl[_TB_W0],
+            pl[_TB_W1],
+            pl[_TB_W2],
+            alt,
+            airspeed,
+            dt_s,
+            z[0],
+            z[1],
+            z[2],
+            z[3],
+            pl[_TB_W20],
+            W[3],
+        )
+        pl[_TB_U], pl[_TB_W0], pl[_TB_W1], pl[_TB_W2] = x_u, x0, x1, x2
+        head -= u_g  # u_g: air moving along +x, a tailwind
+        up -= w_g
     if W[4] > 0.0:
-        if gust[0] == 0.0 and W[6] != _GUST_NONE:
+        if pl[_G_ON] == 0.0 and W[6] != _GUST_NONE:
             if W[6] == _GUST_ROTATION:
                 hit = on_ground and airspeed >= W[8]
             else:
-                hit = gust[2] > 0.0 and gust[3] > W[7] >= alt and not on_ground
+                hit = pl[_G_HAS_ALT] > 0.0 and pl[_G_ALT] > W[7] >= alt and not on_ground
             if hit:
-                gust[0], gust[1] = 1.0, t_s
-        if gust[0] > 0.0:
-            g = gust_value_of(t_s - gust[1], W[9], W[10] > 0.0)
+                pl[_G_ON], pl[_G_T0] = 1.0, t_s
+        if pl[_G_ON] > 0.0:
+            g = gust_value_of(t_s - pl[_G_T0], W[9], W[10] > 0.0)
             head += g * W[12]
             up += g * W[11]
-    gust[2], gust[3] = 1.0, alt
+    pl[_G_HAS_ALT], pl[_G_ALT] = 1.0, alt
     return head, up, q_g
 
 
@@ -141,19 +161,19 @@ def _state_of(pl):
 
 
 @kernel
-def _plant_step(pl, thrust, tau, with_forces, P, T, W, gust, turb, rng, contacts, run_acc):
+def _plant_step(pl, thrust, tau, with_forces, P, T, W, rng, contacts, run_acc):
     """Plant.step: the wind of the step (its four turbulence normals drawn from ``rng`` as
     WindField draws them), the dynamics, the contact events, the time."""
     dt_s, dt_us = T[0], T[1]
-    x_u, x_w, w20, buf, out, z = turb
     t0 = pl[_T_US]
     pl[_IN_T], pl[_IN_TAU] = thrust, tau
+    z = (0.0, 0.0, 0.0, 0.0)
     if W[2] > 0.0:
-        for j in range(4):
-            z[0, j] = rng.standard_normal()
-    hw, up, qg = _wind(
-        t0 * 1e-6, pl[_ALT], pl[_GROUND] > 0.0, pl[_F], dt_s, W, gust, x_u, x_w, w20, z, buf, out
-    )
+        z0 = rng.standard_normal()
+        z1 = rng.standard_normal()
+        z2 = rng.standard_normal()
+        z = (z0, z1, z2, rng.standard_normal())
+    hw, up, qg = _wind(pl, t0 * 1e-6, pl[_ALT], pl[_GROUND] > 0.0, pl[_F], dt_s, W, z)
     pl[_HW], pl[_UP], pl[_QG] = hw, up, qg
     s, _T, n_ev, ev, f = advance_kernel(_state_of(pl), thrust, tau, False, 0.0, dt_s, hw, up, qg, P)
     pl[_X], pl[_ALT], pl[_U], pl[_W], pl[_PITCH], pl[_Q] = s[0], s[1], s[2], s[3], s[4], s[5]
@@ -171,9 +191,9 @@ def _plant_step(pl, thrust, tau, with_forces, P, T, W, gust, turb, rng, contacts
 
 
 @kernel
-def _push(pl, delayed, meas, latency_us):
+def _push(pl, delayed, latency_us):
     """StateErrors.push of the truth now (a time already kept is ignored)."""
-    head, count = int(meas[_M_HEAD]), int(meas[_M_COUNT])
+    head, count = int(pl[_M_HEAD]), int(pl[_M_COUNT])
     n = delayed.shape[0]
     t = pl[_T_US]
     if count > 0 and t <= delayed[(head + count - 1) % n, _D_T]:
@@ -191,12 +211,12 @@ def _push(pl, delayed, meas, latency_us):
     while count >= 2 and delayed[(head + 1) % n, _D_T] <= cut:  # the newest at or before it
         head = (head + 1) % n
         count -= 1
-    meas[_M_HEAD], meas[_M_COUNT] = head, count
+    pl[_M_HEAD], pl[_M_COUNT] = head, count
     return True
 
 
 @kernel
-def _measure(pl, S, delayed, meas, rng):
+def _measure(pl, S, delayed, rng):
     """EmbeddedLink.receive: the state now as measured (StateErrors.measure, its noise drawn
     from ``rng``), as a state tuple; ``ok`` False when the latency buffer ran out."""
     active, noisy, latency_us = S[0] > 0.0, S[1] > 0.0, S[2]
@@ -216,8 +236,8 @@ def _measure(pl, S, delayed, meas, rng):
             alpha,
             pl[_GROUND],
         )
-    ok = _push(pl, delayed, meas, latency_us)
-    head, count, n = int(meas[_M_HEAD]), int(meas[_M_COUNT]), delayed.shape[0]
+    ok = _push(pl, delayed, latency_us)
+    head, count, n = int(pl[_M_HEAD]), int(pl[_M_COUNT]), delayed.shape[0]
     cut = now - latency_us
     best = head
     for i in range(count):
@@ -225,9 +245,10 @@ def _measure(pl, S, delayed, meas, rng):
         if delayed[r, _D_T] > cut:
             break
         best = r
-    d = delayed[best]
-    x, alt, u, pitch, q, ground = d[1], d[2], d[3], d[5], d[6], d[7]
-    airspeed, alpha, climb, gs = d[_D_F], d[_D_F + 1], d[_D_F + 7], d[_D_F + 8]
+    x, alt, u = delayed[best, 1], delayed[best, 2], delayed[best, 3]
+    pitch, q, ground = delayed[best, 5], delayed[best, 6], delayed[best, 7]
+    airspeed, alpha = delayed[best, _D_F], delayed[best, _D_F + 1]
+    climb, gs = delayed[best, _D_F + 7], delayed[best, _D_F + 8]
     if noisy:  # StateErrors.noise: six normals, in the documented order
         e_h = rng.standard_normal() * S[3]
         e_gs = rng.standard_normal() * S[4]
@@ -248,9 +269,7 @@ def _kept_inputs(pl, cmd, E, dt_s):
 
 
 @kernel
-def _period(
-    pl, follow, cmd, thrust, tau, P, T, S, E, W, gust, turb, rng, delayed, meas, contacts, run_acc
-):
+def _period(pl, follow, cmd, thrust, tau, P, T, S, E, W, rng, delayed, contacts, run_acc):
     """One control period on the embedded link: ``_apply`` (the inputs given) or ``_follow``
     (a kept command, through PX4's loops). Returns (ok, the record's alpha)."""
     n_sub = int(T[2])
@@ -263,9 +282,9 @@ def _period(
         if follow and i > 0:  # the rate loop runs on each physics step's pitch rate
             thrust, tau = _kept_inputs(pl, cmd, E, T[0])
         full = follow or latency or i == n_sub - 1
-        if not _plant_step(pl, thrust, tau, full, P, T, W, gust, turb, rng, contacts, run_acc):
+        if not _plant_step(pl, thrust, tau, full, P, T, W, rng, contacts, run_acc):
             return False, rec_alpha
-        if latency and not _push(pl, delayed, meas, S[2]):
+        if latency and not _push(pl, delayed, S[2]):
             return False, rec_alpha
     return True, rec_alpha
 
@@ -285,15 +304,12 @@ def mission_kernel(
     E,
     F,
     W,
-    gust,
-    turb,
     rng_turb,
     rng_sensors,
     rngs_link,
     stall_a,
     pl,
     delayed,
-    meas,
     chan,
     q,
     lk,
@@ -311,8 +327,8 @@ def mission_kernel(
     altitude m); ``S`` the sensor errors (active, noisy, latency us, six sigmas); ``E`` the
     kept-setpoint loops (attitude mode, attitude and rate time constants, rate limits up and
     down, tau limit); ``F`` the link faults (on, loss, burst, P(bad), P(good), latency,
-    jitter, outage us, watch code, at us, height, rotation speed); ``W``, ``gust`` the wind;
-    ``turb`` the Dryden filter and its scratch; ``rng_turb``, ``rng_sensors`` and
+    jitter, outage us, watch code, at us, height, rotation speed); ``W`` the wind (its gust's
+    and Dryden filters' state are in ``pl``); ``rng_turb``, ``rng_sensors`` and
     ``rngs_link`` the generators the single flight draws from (turbulence; sensor noise; the
     link's six streams), drawn from in its order; ``stall_a`` the truth's stall angles; ``pl`` ...
     ``kept`` the plant host's, the measurement's and the link's state (module notes). Fills
@@ -321,7 +337,7 @@ def mission_kernel(
     ``OUT_OF_BUFFER``.
     """
     faulty = F[0] > 0.0
-    ok, st = _measure(pl, S, delayed, meas, rng_sensors)
+    ok, st = _measure(pl, S, delayed, rng_sensors)
     if not ok:
         return OUT_OF_BUFFER
     lk[L_NOW] = st[0]
@@ -377,11 +393,8 @@ def mission_kernel(
             S,
             E,
             W,
-            gust,
-            turb,
             rng_turb,
             delayed,
-            meas,
             contacts,
             run_acc,
         )
@@ -415,7 +428,7 @@ def mission_kernel(
             return ENDED
         if st[0] - first_t >= T[3]:
             return TIME_LIMIT
-        ok, got = _measure(pl, S, delayed, meas, rng_sensors)  # FaultyLink.receive / EmbeddedLink's
+        ok, got = _measure(pl, S, delayed, rng_sensors)  # FaultyLink.receive / EmbeddedLink's
         if not ok:
             return OUT_OF_BUFFER
         if faulty:
@@ -432,8 +445,9 @@ def mission_kernel(
             st = got
 
 
-def _wind_numbers(cfg: Config) -> tuple[tuple[float, ...], np.ndarray]:
-    """The wind's numbers for :func:`mission_kernel` and its gust state."""
+def _wind_numbers(cfg: Config) -> tuple[tuple[float, ...], float | None]:
+    """The wind's numbers for :func:`mission_kernel`, and the gust's start time when it is
+    given as one."""
     env = cfg.environment
     af = truth_of(cfg.airframe, cfg.truth)
     start = trigger_time_s("environment.gust_at", env.gust_at)
@@ -459,10 +473,7 @@ def _wind_numbers(cfg: Config) -> tuple[tuple[float, ...], np.ndarray]:
         env.gust_vertical_mps,
         env.gust_horizontal_mps,
     )
-    gust = np.zeros(4)  # started, start time s, has a last height, last height m
-    if start is not None:
-        gust[0], gust[1] = 1.0, start
-    return W, gust
+    return W, start
 
 
 def fly_compiled(cfg: Config, *, clock: Callable[[], float] = time.perf_counter) -> RunResult:
@@ -489,15 +500,17 @@ def fly_compiled(cfg: Config, *, clock: Callable[[], float] = time.perf_counter)
     pl[_HW] = env.headwind_mps  # the plant's first wind: the config's, uniform
     s0 = (*(float(v) for v in pl[:6]), bool(p0.on_ground))
     pl[_F : _F + 9] = forces_kernel(s0, 0.0, 0.0, False, 0.0, pl[_HW], 0.0, 0.0, P)
-    W, gust = _wind_numbers(cfg)
-    x_u, x_w, w20 = np.zeros(1), np.zeros((1, 3)), np.zeros(1)
+    W, gust_start = _wind_numbers(cfg)
+    if gust_start is not None:
+        pl[_G_ON], pl[_G_T0] = 1.0, gust_start
     rng_turb = np.random.default_rng(env.seed)
     if W[2] > 0.0:  # WindField's draws: the filter's start, then four per physics step
         alt0 = sc.landing_alt_m if sc.name == "landing" else 0.0
         v0 = sc.landing_u_mps if sc.name == "landing" else 0.0
         start = rng_turb.standard_normal((1, 4))
         turb = Dryden(env.w20_mps, af.span_m, np.array([alt0]), np.array([v0]), start)
-        x_u, x_w, w20 = turb.x_u, turb.x_w, turb.w20_mps
+        pl[_TB_U], pl[_TB_W20] = turb.x_u[0], turb.w20_mps[0]
+        pl[_TB_W0], pl[_TB_W1], pl[_TB_W2] = turb.x_w[0]
     errors = StateErrors(cfg.sensors)
     S = (
         1.0 if errors.active else 0.0,
@@ -527,15 +540,12 @@ def fly_compiled(cfg: Config, *, clock: Callable[[], float] = time.perf_counter)
         E,
         fault_numbers(cfg),
         W,
-        gust,
-        (x_u, x_w, w20, np.empty(2), np.empty((1, 3)), np.empty((1, 4))),
         rng_turb,
         np.random.default_rng(cfg.sensors.seed),
         link_generators(cfg),
         stall_alphas(af.cl0, af.cl_alpha_per_rad, af.cl_max),
         pl,
         np.zeros((MAX_DELAYED, _D_SIZE)),
-        np.zeros(2),
         new_channels(),
         np.zeros((2, MAX_IN_FLIGHT, Q_MSG + 11)),
         np.zeros(LK_SIZE),
