@@ -276,8 +276,9 @@ def _period(pl, follow, cmd, thrust, tau, P, T, S, E, W, rng, delayed, contacts,
     latency = S[0] > 0.0 and S[2] > 0.0
     if follow:
         thrust, tau = _kept_inputs(pl, cmd, E, T[0])
-    s = _state_of(pl)
-    rec_alpha = forces_kernel(s, thrust, tau, False, 0.0, pl[_HW], pl[_UP], pl[_QG], P)[1]
+    # The record's alpha (Plant.forces_under the new inputs) is the one the last step ended
+    # with: the same state and wind, and alpha does not depend on the inputs.
+    rec_alpha = pl[_F + 1]
     for i in range(n_sub):
         if follow and i > 0:  # the rate loop runs on each physics step's pitch rate
             thrust, tau = _kept_inputs(pl, cmd, E, T[0])
