@@ -98,12 +98,29 @@ def _use_cache_for_these_sources() -> None:
                 shutil.rmtree(old, ignore_errors=True)
     except OSError:
         return  # not writable: numba's own default (beside the modules, or none)
-    numba.config.CACHE_DIR = str(here)
+    numba.config.CACHE_DIR = str(here)  # type: ignore[attr-defined]
 
 
 _use_cache_for_these_sources()
 
 F = TypeVar("F", bound=Callable[..., Any])
+
+
+def kernels_cached(name: str) -> bool | None:
+    """Whether the kernel ``name`` (``module.function``, e.g.
+    ``"embedded_batch.mission_kernel"``) is in this source tree's disk cache already, so
+    that its first call loads it instead of compiling it (module notes); ``None`` when the
+    cache is numba's own (this one's directory could not be written) and it cannot tell.
+
+    Parameters
+    ----------
+    name
+        The kernel's module (its last part) and function name.
+    """
+    cache = numba.config.CACHE_DIR  # type: ignore[attr-defined]
+    if not cache:
+        return None
+    return any(Path(cache).rglob(f"{name}-*.nbi"))
 
 
 def kernel(fn: F) -> F:

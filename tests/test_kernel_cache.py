@@ -1,11 +1,12 @@
 """The compiled kernels' disk cache follows the sources: numba checks a cached kernel against
 its own file only, so the cache directory is named for a digest of all of them."""
 
+import io
 from pathlib import Path
 
 import numba
 
-from fw_offboard.jit import _package_roots, sources_digest
+from fw_offboard.jit import _package_roots, kernels_cached, sources_digest
 
 
 def _tree(root: Path, law: str) -> list[Path]:
@@ -28,3 +29,24 @@ def test_this_process_caches_under_the_digest_of_its_sources():
     roots = _package_roots()
     assert [r.name for r in roots] == ["fw_offboard", "sim_plant"]
     assert Path(numba.config.CACHE_DIR).name == f"src-{sources_digest(roots)}"
+
+
+class _Terminal(io.StringIO):
+    def isatty(self) -> bool:
+        return True
+
+
+def test_a_terminal_is_told_of_the_first_compile_and_a_pipe_is_not():
+    from fw_offboard.cli.progress import COMPILE_NOTE, note_compile
+    from fw_offboard.controller import warm_up
+
+    warm_up()  # compiled (or loaded) now: in the cache
+    assert kernels_cached("controller_core.controller_step")
+    assert not kernels_cached("controller_core.no_such_kernel")
+    term = _Terminal()
+    assert note_compile("controller_core.no_such_kernel", term)
+    assert term.getvalue() == f"fw-offboard: {COMPILE_NOTE}\n"
+    quiet = _Terminal()
+    assert not note_compile("controller_core.controller_step", quiet) and not quiet.getvalue()
+    pipe = io.StringIO()  # not a terminal: logs and pipes stay clean
+    assert not note_compile("controller_core.no_such_kernel", pipe) and not pipe.getvalue()

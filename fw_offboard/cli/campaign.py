@@ -15,7 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from fw_offboard.cli.options import UsageError
-from fw_offboard.cli.progress import ProgressBar
+from fw_offboard.cli.progress import ProgressBar, note_compile
 
 EXIT_FAILED = 1
 EXIT_INTERRUPTED = 130
@@ -118,6 +118,8 @@ def _run(args: argparse.Namespace) -> int:
     elif (out / CAMPAIGN_JSON).exists():
         raise UsageError(f"--out {out}: already holds a campaign; --resume completes it")
     execution = Execution(args.workers, args.scheduler, args.batch_size, args.connect_timeout)
+    if args.scheduler is None:  # local workers share this machine's cache
+        note_compile("embedded_batch.mission_kernel")
     bar = _RunsBar()
     try:
         outcome = run_campaign(spec, out, execution, progress=bar.update)

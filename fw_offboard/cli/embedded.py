@@ -87,7 +87,7 @@ def fly_embedded(cfg: Config, out: Path, plots: bool) -> tuple[RunSummary, str |
         The judged summary and, if logging degraded (unwritable folder, full disk), why: the
         flight itself goes on without its logs.
     """
-    from fw_offboard.cli.progress import ProgressBar
+    from fw_offboard.cli.progress import ProgressBar, note_compile
     from fw_offboard.links.embedded import EmbeddedLink
     from fw_offboard.links.faults import with_faults
     from fw_offboard.logs.atomic import LogWriteError
@@ -108,6 +108,7 @@ def fly_embedded(cfg: Config, out: Path, plots: bool) -> tuple[RunSummary, str |
         figures = (
             stack.enter_context(closing(FigureWorker())) if plots and log is not None else None
         )
+        note_compile("controller_core.controller_step")
         bar = ProgressBar()
         try:
             result = run(cfg, with_faults(EmbeddedLink(cfg), cfg), log, progress=bar)

@@ -64,3 +64,21 @@ class ProgressBar:
             self.stream.write("\n")
             self.stream.flush()
             self.drawn = False
+
+
+#: What the first flight after an install or an edit waits for (``docs/model.md``).
+COMPILE_NOTE = "compiling the numeric kernels for these sources (once, about 20 s) ..."
+
+
+def note_compile(kernel_name: str, stream: TextIO | None = None) -> bool:
+    """Say on a terminal that the next flight first compiles its kernels, when the disk
+    cache does not hold ``kernel_name`` yet (:func:`fw_offboard.jit.kernels_cached`);
+    ``True`` if it said so. Pipes and logs stay clean, like the progress bar's."""
+    from fw_offboard.jit import kernels_cached
+
+    stream = stream if stream is not None else sys.stderr
+    if not stream.isatty() or kernels_cached(kernel_name) is not False:
+        return False
+    stream.write(f"fw-offboard: {COMPILE_NOTE}\n")
+    stream.flush()
+    return True
