@@ -93,12 +93,15 @@ def _use_cache_for_these_sources() -> None:
     try:
         here.mkdir(parents=True, exist_ok=True)
         os.utime(here)
-        for old in Path(base).glob("src-*"):
-            if old != here and time.time() - old.stat().st_mtime > _STALE_CACHE_S:
-                shutil.rmtree(old, ignore_errors=True)
     except OSError:
         return  # not writable: numba's own default (beside the modules, or none)
     numba.config.CACHE_DIR = str(here)  # type: ignore[attr-defined]
+    for old in Path(base).glob("src-*"):
+        try:  # another process may be removing it too
+            if old != here and time.time() - old.stat().st_mtime > _STALE_CACHE_S:
+                shutil.rmtree(old, ignore_errors=True)
+        except OSError:
+            pass
 
 
 _use_cache_for_these_sources()

@@ -50,3 +50,26 @@ def test_a_terminal_is_told_of_the_first_compile_and_a_pipe_is_not():
     assert not note_compile("controller_core.controller_step", quiet) and not quiet.getvalue()
     pipe = io.StringIO()  # not a terminal: logs and pipes stay clean
     assert not note_compile("controller_core.no_such_kernel", pipe) and not pipe.getvalue()
+
+
+def test_digest_directories_unused_for_a_week_are_removed(tmp_path):
+    import os
+    import subprocess
+    import sys
+    import time
+
+    stale, recent = tmp_path / "src-00000000deadbeef", tmp_path / "src-00000000cafef00d"
+    for d in (stale, recent):
+        d.mkdir()
+    week = 7 * 86400
+    os.utime(stale, (time.time() - week - 3600,) * 2)
+    os.utime(recent, (time.time() - week + 3600,) * 2)
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path)}
+    code = "import numba, fw_offboard.jit; print(numba.config.CACHE_DIR)"
+    done = subprocess.run(
+        [sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=60
+    )
+    assert done.returncode == 0, done.stderr
+    here = Path(done.stdout.strip())
+    assert here.parent == tmp_path and here.name == f"src-{sources_digest(_package_roots())}"
+    assert here.is_dir() and recent.is_dir() and not stale.exists()
