@@ -223,7 +223,9 @@ def test_a_dead_worker_loses_only_its_batch(tmp_path, monkeypatch):
 
 
 def test_ctrl_c_keeps_the_finished_runs_and_resume_completes_them(reference, tmp_path):
-    n = 24
+    # enough short runs that the campaign is still flying when the Ctrl-C comes (24 of
+    # them once finished within the test's 50 ms polling, before the interrupt)
+    n = 400
     spec = _spec_file(tmp_path, SPEC.replace("n = 8", f"n = {n}"))
     out = tmp_path / "big"
     cmd = [sys.executable, "-m", "fw_offboard.cli", "campaign", "run", str(spec), "--out", str(out)]
@@ -263,6 +265,29 @@ def test_ctrl_c_keeps_the_finished_runs_and_resume_completes_them(reference, tmp
         assert (out / "parts" / name).stat().st_mtime_ns == mtime
     # the same rows as an uninterrupted campaign (run k does not depend on n)
     assert full.to_pylist()[:8] == _table(reference).to_pylist()
+
+
+def test_a_ctrl_c_while_the_results_are_written_still_leaves_them_whole(tmp_path, monkeypatch):
+    from fw_offboard.campaign.driver import Execution, run_campaign
+    from fw_offboard.campaign.spec import read_spec
+    from fw_offboard.campaign.store import PartStore
+
+    merge = PartStore.merge
+
+    def interrupted_merge(self, n=None):
+        os.kill(os.getpid(), signal.SIGINT)  # Ctrl-C as the merge starts
+        time.sleep(0.05)  # delivered (to the handler in force) before the merge goes on
+        return merge(self, n)
+
+    monkeypatch.setattr(PartStore, "merge", interrupted_merge)
+    spec = read_spec(_spec_file(tmp_path, SPEC.replace("n = 8", "n = 4")))
+    out = tmp_path / "c"
+    with pytest.raises(KeyboardInterrupt):
+        run_campaign(spec, out, Execution(workers=1))
+    assert _table(out).column("run").to_pylist() == [0, 1, 2, 3]
+    info = json.loads((out / "campaign.json").read_text())
+    assert info["finished"] == 4 and info["results"] == "results.parquet"
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # put back
 
 
 def test_wilson_interval():

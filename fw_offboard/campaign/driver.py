@@ -11,8 +11,11 @@ from __future__ import annotations
 import json
 import math
 import platform
+import signal
+import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from importlib import metadata
 from pathlib import Path
@@ -149,6 +152,29 @@ def check_resume(spec: CampaignSpec, out: Path, n_given: bool) -> CampaignSpec:
     return spec if n_given else parse_spec(spec.raw, n=int(info["n"]), seed=spec.seed)
 
 
+@contextmanager
+def interrupts_held() -> Iterator[None]:
+    """Take a Ctrl-C that comes during the block after it, so that what the block writes is
+    written whole (``results.parquet`` and ``campaign.json`` of the finished runs).
+
+    Only the main thread receives signals; elsewhere the block runs as it is.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    got: list[int] = []
+    previous = signal.signal(signal.SIGINT, lambda signum, _frame: got.append(signum))
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+        if got:
+            if callable(previous):
+                previous(signal.SIGINT, None)
+            elif previous != signal.SIG_IGN:
+                raise KeyboardInterrupt
+
+
 def _batch_size(todo: int, workers: int, given: int | None) -> int:
     if given is not None:
         return given
@@ -228,17 +254,18 @@ def run_campaign(
                 run_local(spec, work, workers, on_batch)
             status = "complete"
         finally:
-            rows = store.merge(spec.n)
-            wall = time.monotonic() - wall0
-            info.update(
-                status=status if len(rows) == spec.n else "interrupted",
-                finished=len(rows),
-                wall_time_s=wall,
-                run_wall_time_s=wall_runs,
-                results=RESULTS if rows else None,
-                stats=campaign_stats(rows),
-            )
-            _write_json(out / CAMPAIGN_JSON, info)
+            with interrupts_held():  # a Ctrl-C now must not cut the results short
+                rows = store.merge(spec.n)
+                wall = time.monotonic() - wall0
+                info.update(
+                    status=status if len(rows) == spec.n else "interrupted",
+                    finished=len(rows),
+                    wall_time_s=wall,
+                    run_wall_time_s=wall_runs,
+                    results=RESULTS if rows else None,
+                    stats=campaign_stats(rows),
+                )
+                _write_json(out / CAMPAIGN_JSON, info)
         if status == "complete":
             from fw_offboard.campaign.report import write_report
 
