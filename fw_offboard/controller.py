@@ -109,52 +109,33 @@ class UnifiedController:
         first advanced over the time since the previous step, with the samples the law was
         given then held, as the plant saw them held.
         """
-        (
-            thrust,
-            tau,
-            q_sp,
-            pitch_sp,
-            u_d,
-            u_d_dot,
-            pitch_d,
-            q_d,
-            q_d_dot,
-            e1,
-            e2,
-            e3,
-            thrust_cmd,
-            law_tau,
-            saturated,
-            phase,
-            changed,
-            decided,
-        ) = controller_step(self._mem, state_tuple(st), self._konst, *self._tables)
-        if decided:
+        out = controller_step(self._mem, state_tuple(st), self._konst, *self._tables)
+        if out.decided:
             self._put_in_words()
         command = Command(
             timestamp_us=st.timestamp_us,
-            thrust_n=thrust,
-            throttle=thrust / self._thrust_max_n,
-            pitch_accel_radps2=tau,
-            pitch_rate_sp_radps=q_sp,
-            pitch_sp_rad=pitch_sp,
+            thrust_n=out.thrust,
+            throttle=out.thrust / self._thrust_max_n,
+            pitch_accel_radps2=out.tau,
+            pitch_rate_sp_radps=out.q_sp,
+            pitch_sp_rad=out.pitch_sp,
         )
         law = LawRecord(
             timestamp=st.timestamp_us,
-            phase=phase,
-            u_d_mps=u_d,
-            u_d_dot_mps2=u_d_dot,
-            pitch_d_rad=pitch_d,
-            q_d_radps=q_d,
-            q_d_dot_radps2=q_d_dot,
-            e1=e1,
-            e2=e2,
-            e3=e3,
-            thrust_cmd_n=thrust_cmd,
-            pitch_accel_cmd_radps2=law_tau,
-            thrust_saturated=int(saturated),
+            phase=out.phase,
+            u_d_mps=out.u_d,
+            u_d_dot_mps2=out.u_d_dot,
+            pitch_d_rad=out.pitch_d,
+            q_d_radps=out.q_d,
+            q_d_dot_radps2=out.q_d_dot,
+            e1=out.e1,
+            e2=out.e2,
+            e3=out.e3,
+            thrust_cmd_n=out.thrust_cmd,
+            pitch_accel_cmd_radps2=out.law_tau,
+            thrust_saturated=int(out.saturated),
         )
-        return ControlStep(command, law, Phase(phase), changed)
+        return ControlStep(command, law, Phase(out.phase), out.changed)
 
 
 def warm_up() -> None:

@@ -38,6 +38,7 @@ from fw_offboard.controller_tables import (
     ST_X,
     Konst,
     Mem,
+    StepOut,
 )
 from fw_offboard.decisions import (
     filtered_of,
@@ -287,9 +288,7 @@ def controller_step(mem, st, K, A, G, R, L, chk):
 
     Time comes from the state's timestamp (the autopilot's clock): the references are first
     advanced over the time since the previous step, with the samples the law was given then
-    held, as the plant saw them held. Returns (thrust N, tau, pitch-rate setpoint, pitch
-    setpoint; u_d, du_d/dt, theta_d, q_d, dq_d/dt; e1, e2, e3, the law's thrust before the
-    limit, the law's tau, saturated; phase, phase changed, a decision taken) (a kernel).
+    held, as the plant saw them held. Returns a :class:`StepOut` (a kernel).
     """
     dt_s = 0.0
     decisions = mem[Mem.DECISIONS]
@@ -372,7 +371,7 @@ def controller_step(mem, st, K, A, G, R, L, chk):
     mem[Mem.HS_U], mem[Mem.HS_UD], mem[Mem.HS_UDD] = u_d, u_d_dot, u_d_ddot
     mem[Mem.HP_TH], mem[Mem.HP_Q], mem[Mem.HP_QD] = th_d, q_d, q_d_dot
     q_sp = st[ST_Q] + rate_tc * tau
-    return (
+    return StepOut(
         thrust,
         tau,
         q_sp,

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from enum import IntEnum
+from typing import NamedTuple
 
 import numpy as np
 
@@ -27,6 +28,30 @@ from fw_offboard.state import VehicleState
 WHY_NONE, WHY_TAKEOFF, WHY_UNSTABLE, WHY_ROUGH, WHY_HEADWAY = 0, 1, 2, 3, 4
 #: Scenario codes (``Konst.SCENARIO``).
 TAKEOFF, LANDING, MISSION = 0, 1, 2
+
+
+class StepOut(NamedTuple):
+    """What :func:`~fw_offboard.controller_core.controller_step` returns (kernels build and
+    read it by name as well)."""
+
+    thrust: float  #: N, within the thrust limit
+    tau: float  #: pitch acceleration, rad/s^2
+    q_sp: float  #: pitch-rate setpoint, rad/s
+    pitch_sp: float  #: pitch setpoint, rad
+    u_d: float  #: the speed reference, m/s, and its derivative
+    u_d_dot: float
+    pitch_d: float  #: the pitch reference, rad, its rate and acceleration
+    q_d: float
+    q_d_dot: float
+    e1: float  #: the law's errors
+    e2: float
+    e3: float
+    thrust_cmd: float  #: the law's thrust before the limit, N
+    law_tau: float  #: the law's tau, rad/s^2
+    saturated: bool
+    phase: int
+    changed: bool  #: the phase changed at this step
+    decided: bool  #: a decision (go-around, abandon, rejected take-off) was taken
 
 
 class Konst(IntEnum):

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 from fw_offboard.airframe import stall_alphas, trim_alpha_of
 from fw_offboard.config import Airframe, Environment, Phases
-from fw_offboard.jit import kernel, py_max, py_min
+from fw_offboard.jit import kernel, kernel_values, py_max, py_min
 from fw_offboard.law import law_constants
 from fw_offboard.state import VehicleState, measured_updraft_mps
 
@@ -168,17 +168,7 @@ class ApproachCheck:
 
     def values(self) -> tuple[float, ...]:
         """The fields in order, as :func:`unstable_of` takes them."""
-        return (
-            self.gate_m,
-            self.flare_height_m,
-            self.path_tolerance_m,
-            self.min_airspeed_mps,
-            self.max_sink_mps,
-            self.flare_max_sink_mps,
-            self.flare_max_s,
-            self.balloon_m,
-            self.touchdown_zone_m,
-        )
+        return kernel_values(self)
 
 
 def unstable_approach(

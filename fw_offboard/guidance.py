@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 from fw_offboard.airframe import lift_drag_of, stall_alpha_rad, stall_alphas, trim_alpha_of
 from fw_offboard.config import Airframe, Environment, Reference
-from fw_offboard.jit import kernel, py_max, py_min, py_pow
+from fw_offboard.jit import kernel, kernel_values, py_max, py_min, py_pow
 from fw_offboard.law import law_constants
 from fw_offboard.state import VehicleState, measured_updraft_of
 
@@ -42,16 +42,7 @@ class GlidePath:
 
     def values(self) -> tuple[float, ...]:
         """The fields in order, as the kernels take a path."""
-        return (
-            self.start_alt_m,
-            self.intercept_x_m,
-            self.tan_glide,
-            self.flare_start_x_m,
-            self.flare_lambda_m,
-            self.flare_offset_m,
-            self.touchdown_x_m,
-            self.touchdown_slope,
-        )
+        return kernel_values(self)
 
 
 @kernel

@@ -26,6 +26,7 @@ digest directories unused for a week are removed.
 from __future__ import annotations
 
 import ctypes
+import dataclasses
 import hashlib
 import importlib.util
 import operator
@@ -124,6 +125,26 @@ def kernels_cached(name: str) -> bool | None:
     if not cache:
         return None
     return any(Path(cache).rglob(f"{name}-*.nbi"))
+
+
+#: Each dataclass's ``float`` fields, by class (:func:`kernel_values`).
+_FLOAT_FIELDS: dict[type, tuple[str, ...]] = {}
+
+
+def kernel_values(numbers: object) -> tuple[float, ...]:
+    """A dataclass of numbers as kernels take it: its ``float`` fields, in their order.
+
+    Parameters
+    ----------
+    numbers
+        A dataclass instance (e.g. :class:`~fw_offboard.guidance.GlidePath`).
+    """
+    cls = type(numbers)
+    names = _FLOAT_FIELDS.get(cls)
+    if names is None:
+        fields = dataclasses.fields(cls)  # type: ignore[arg-type]
+        names = _FLOAT_FIELDS[cls] = tuple(f.name for f in fields if f.type in ("float", float))
+    return tuple(getattr(numbers, name) for name in names)
 
 
 def kernel(fn: F) -> F:

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from fw_offboard.jit import kernel
+from fw_offboard.jit import kernel, kernel_values
 from fw_offboard.records import Phase
 from fw_offboard.state import VehicleState
 
@@ -32,17 +32,7 @@ class PhaseLimits:
 
     def values(self) -> tuple[float, ...]:
         """The numbers as :func:`next_phase_of` takes them (``mission`` apart)."""
-        return (
-            self.v1_mps,
-            self.vr_mps,
-            self.taxi_exit_frac,
-            self.target_alt_m,
-            self.climb_capture_m,
-            self.hold_time_s,
-            self.flare_height_m,
-            self.derotate_pitch_rad,
-            self.stop_speed_mps,
-        )
+        return kernel_values(self)
 
 
 def next_phase(phase: Phase, st: VehicleState, time_in_phase_s: float, lim: PhaseLimits) -> Phase:

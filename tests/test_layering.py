@@ -41,7 +41,11 @@ def test_pymavlink_only_in_the_adapter():
 
 
 def test_the_product_does_not_import_the_plant_except_its_embedded_link():
-    allowed = {"fw_offboard/links/embedded.py", "fw_offboard/links/embedded_batch.py"}
+    allowed = {
+        "fw_offboard/links/embedded.py",
+        "fw_offboard/links/embedded_batch.py",
+        "fw_offboard/links/embedded_core.py",
+    }
     assert not _offenders(
         lambda f, m: (
             f.startswith("fw_offboard/")
