@@ -65,6 +65,13 @@ def lift_drag_of(
 
 
 @kernel
+def lift_drag_with(v, alpha, C):  # type: ignore[no-untyped-def]
+    """:func:`lift_drag_of` with the :func:`aero_constants` the first seven numbers of ``C``,
+    as the law's and the plant's constants start (a kernel)."""
+    return lift_drag_of(v, alpha, C[0], C[1], C[2], C[3], C[4], C[5], C[6])
+
+
+@kernel
 def elevator_pitch_accel(
     v_air: float,
     alpha: float,
@@ -187,8 +194,13 @@ def stall_speed_mps(af: Airframe, env: Environment) -> float:
 
 def is_stalled(alpha_rad: float, af: Airframe) -> bool:
     """True when alpha is past either stall angle."""
-    a_neg, a_pos = stall_alpha_rad(af)
-    return not a_neg <= alpha_rad <= a_pos
+    return stalled_of(alpha_rad, stall_alpha_rad(af))  # type: ignore[no-any-return]
+
+
+@kernel
+def stalled_of(alpha: float, stall_a: tuple[float, float]) -> bool:
+    """:func:`is_stalled` with the stall angles (:func:`stall_alphas`) given (a kernel)."""
+    return not stall_a[0] <= alpha <= stall_a[1]
 
 
 def trim_alpha_rad(airspeed_mps: float, lift_n: float, af: Airframe, env: Environment) -> float:

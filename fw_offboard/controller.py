@@ -44,11 +44,6 @@ class ControlStep:
     phase_changed: bool
 
 
-def start_phase(scenario: str) -> Phase:
-    """The first phase of a scenario."""
-    return Phase.APPROACH if scenario == "landing" else Phase.TAXI
-
-
 class UnifiedController:
     """Take-off and landing with the unified law, stepped by the runner.
 

@@ -14,9 +14,7 @@ tuples the component kernels take (:class:`Tables`). A state arrives as the tupl
 
 from __future__ import annotations
 
-import math
-
-from fw_offboard.airframe import lift_drag_of
+from fw_offboard.airframe import lift_drag_with
 from fw_offboard.controller_phase import (
     decide,
     enter,
@@ -53,7 +51,7 @@ from fw_offboard.guidance import (
     path_pitch,
 )
 from fw_offboard.jit import kernel, py_max, py_min
-from fw_offboard.law import law_kernel
+from fw_offboard.law import air_body_of, law_kernel
 from fw_offboard.records import Phase
 from fw_offboard.reference import (
     accel_limit,
@@ -87,13 +85,13 @@ def _update_takeoff_power(mem, st, seen, K, A):
         if mem[Mem.TAKEOFF_POWER] == 0.0:
             # near the lift-off only (earlier would only add speed): the model's lift at
             # the filtered airspeed and the pitch, against the weight
-            lift = lift_drag_of(s_as, st[ST_PITCH], A[0], A[1], A[2], A[3], A[4], A[5], A[6])[0]
+            lift = lift_drag_with(s_as, st[ST_PITCH], A)[0]
             weight = A[7] * A[8]
             power = lift >= K[Konst.TAKEOFF_POWER_LIFT_FRAC] * weight
             mem[Mem.TAKEOFF_POWER] = 1.0 if power else 0.0
     elif phase != Phase.CLIMB or seen[1] >= K[Konst.LIFTOFF_CONFIRM_M]:
         if mem[Mem.TAKEOFF_POWER] > 0.0 and phase == Phase.CLIMB:
-            mem[Mem.U_D] = s_as * math.cos(st[ST_ALPHA])
+            mem[Mem.U_D] = air_body_of(s_as, st[ST_ALPHA])[0]
         mem[Mem.TAKEOFF_POWER] = 0.0
 
 
@@ -336,7 +334,7 @@ def controller_step(mem, st, K, A, G, R, L, chk):
         phase == Phase.TOUCHDOWN or phase == Phase.GROUND_ROLL or phase == Phase.REJECTED_TAKEOFF
     )
     # on the runway the roll-out stops over the ground, whatever the wind
-    u = st[ST_U] if (runway_idle or stopped) else st[ST_AS] * math.cos(st[ST_ALPHA])
+    u = st[ST_U] if (runway_idle or stopped) else air_body_of(st[ST_AS], st[ST_ALPHA])[0]
     out = law_kernel(
         u,
         st[ST_AS],

@@ -246,19 +246,22 @@ def unstable_of(on_ground, alt, climb, airspeed, path_alt, chk, in_flare, flare_
     return STABLE, 0.0, 0.0
 
 
+#: The words of each :func:`unstable_of` code, with its figures ``a`` and ``b``.
+_UNSTABLE_WORDS = {
+    FLARE_TOO_LONG: "no touchdown after {a:.0f} s of flare",
+    FLARE_SLOW: "airspeed {a:.2f} m/s in the flare",
+    FLARE_SINK: "sink {a:.2f} m/s in the flare",
+    FLARE_BALLOON: "ballooned to {a:.1f} m in the flare",
+    FLARE_FLOAT: "still {a:.1f} m up, {b:.0f} m past the touchdown point",
+    OFF_PATH: "{a:+.1f} m off the glide path",
+    APPROACH_SLOW: "airspeed {a:.2f} m/s on the approach",
+    APPROACH_SINK: "sink {a:.2f} m/s on the approach",
+}
+
+
 def unstable_reason(code: int, a: float, b: float) -> str | None:
     """The words of an :func:`unstable_of` code with its figures (None: stable)."""
-    return {
-        STABLE: lambda: None,
-        FLARE_TOO_LONG: lambda: f"no touchdown after {a:.0f} s of flare",
-        FLARE_SLOW: lambda: f"airspeed {a:.2f} m/s in the flare",
-        FLARE_SINK: lambda: f"sink {a:.2f} m/s in the flare",
-        FLARE_BALLOON: lambda: f"ballooned to {a:.1f} m in the flare",
-        FLARE_FLOAT: lambda: f"still {a:.1f} m up, {b:.0f} m past the touchdown point",
-        OFF_PATH: lambda: f"{a:+.1f} m off the glide path",
-        APPROACH_SLOW: lambda: f"airspeed {a:.2f} m/s on the approach",
-        APPROACH_SINK: lambda: f"sink {a:.2f} m/s on the approach",
-    }[code]()
+    return None if code == STABLE else _UNSTABLE_WORDS[code].format(a=a, b=b)
 
 
 class GustMeter:

@@ -11,7 +11,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from fw_offboard.airframe import lift_drag_of, stall_alpha_rad, stall_alphas, trim_alpha_of
+from fw_offboard.airframe import lift_drag_with, stall_alphas, trim_alpha_of
 from fw_offboard.config import Airframe, Environment, Reference
 from fw_offboard.jit import kernel, kernel_values, py_max, py_min, py_pow
 from fw_offboard.law import law_constants
@@ -130,12 +130,6 @@ def flare_floor_of(alt_m, entry_sink, flare_sink, flare_height):
     return -(s_td + (s_e - s_td) * frac)
 
 
-def alpha_limit_rad(af: Airframe, ref: Reference) -> float:
-    """The largest alpha the outer loop asks for: ``alpha_max_rad``, and at least
-    ``stall_alpha_margin_rad`` below the law's model stall angle."""
-    return min(ref.alpha_max_rad, stall_alpha_rad(af)[1] - ref.stall_alpha_margin_rad)
-
-
 def path_constants(ref: Reference) -> tuple[float, ...]:
     """The outer loop's gains and limits as :func:`path_pitch` takes them."""
     return (
@@ -162,8 +156,15 @@ def _unlimited_pitch(airspeed, alpha, pitch, climb, rate, A, R):
 
 
 @kernel
+def alpha_limit_of(alpha_max, stall_margin, cl0, cla, clmax):
+    """The largest alpha the outer loop asks for: ``alpha_max_rad``, and at least
+    ``stall_alpha_margin_rad`` below the law's model stall angle (a kernel)."""
+    return py_min(alpha_max, stall_alphas(cl0, cla, clmax)[1] - stall_margin)
+
+
+@kernel
 def _limited_pitch(theta, alpha, pitch, A, R):
-    a_limit = py_min(R[2], stall_alphas(A[1], A[2], A[3])[1] - R[3])
+    a_limit = alpha_limit_of(R[2], R[3], A[1], A[2], A[3])
     theta = py_min(theta, pitch - alpha + a_limit)
     return py_min(py_max(theta, R[4]), R[5])
 
@@ -315,7 +316,7 @@ def lift_scale_update(scale, tau_s, max_scale, airspeed, alpha, climb, rate, dt_
     if v < 1.0:
         return scale
     cos_g = math.sqrt(py_max(1.0 - py_pow(climb / v, 2.0), 0.5))
-    lift_n = lift_drag_of(v, alpha, A[0], A[1], A[2], A[3], A[4], A[5], A[6])[0]
+    lift_n = lift_drag_with(v, alpha, A)[0]
     raw = lift_n / (A[7] * A[8] * cos_g)
     raw = py_min(py_max(raw, 1.0 / max_scale), max_scale)
     return scale + py_min(dt_s / tau_s, 1.0) * (raw - scale)

@@ -11,7 +11,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from fw_offboard.airframe import aero_constants, lift_drag_of
+from fw_offboard.airframe import aero_constants, lift_drag_with
 from fw_offboard.config import Airframe, Environment, LawGains
 from fw_offboard.jit import kernel, py_max, py_min
 from fw_offboard.state import VehicleState
@@ -71,15 +71,17 @@ def gain_constants(gains: LawGains) -> tuple[float, float, float, float, float]:
 
 
 @kernel
-def _lift_drag(v, a, A):
-    return lift_drag_of(v, a, A[0], A[1], A[2], A[3], A[4], A[5], A[6])
+def air_body_of(airspeed, alpha):
+    """(u, w) of the air-relative velocity in body axes (:func:`air_body_velocity`; a
+    kernel)."""
+    return airspeed * math.cos(alpha), airspeed * math.sin(alpha)
 
 
 @kernel
 def thrust_air_of(airspeed, alpha, pitch, q, u_dot_wanted, A):
     """:func:`thrust_air_n` over scalars and :func:`law_constants` (a kernel)."""
-    lift, drag = _lift_drag(airspeed, alpha, A)
-    w_air = airspeed * math.sin(alpha)
+    lift, drag = lift_drag_with(airspeed, alpha, A)
+    w_air = air_body_of(airspeed, alpha)[1]
     return (
         A[7] * (u_dot_wanted + q * w_air + A[8] * math.sin(pitch))
         - lift * math.sin(alpha)
@@ -91,11 +93,11 @@ def thrust_air_of(airspeed, alpha, pitch, q, u_dot_wanted, A):
 def thrust_ground_of(airspeed, alpha, pitch, q, u_dot_wanted, A):
     """:func:`thrust_ground_n` over scalars and :func:`law_constants` (a kernel)."""
     th = pitch
-    lift, drag = _lift_drag(airspeed, th, A)
+    lift, drag = lift_drag_with(airspeed, th, A)
     ct = math.cos(th)
     m, g, mu = A[7], A[8], A[9]
     return (
-        m * (u_dot_wanted + q * (airspeed * math.sin(alpha))) / ct + drag + mu * (m * g - lift)
+        m * (u_dot_wanted + q * air_body_of(airspeed, alpha)[1]) / ct + drag + mu * (m * g - lift)
     ) / (ct + mu * math.sin(th))
 
 
@@ -112,7 +114,7 @@ def law_kernel(u, airspeed, alpha, pitch, q, on_ground, u_d, u_d_dot, pitch_d, q
     thrust = thrust_air_of(airspeed, alpha, pitch, q, u_dot, A)
     if on_ground:
         t_ground = thrust_ground_of(airspeed, alpha, pitch, q, u_dot, A)
-        lift = _lift_drag(airspeed, pitch, A)[0]
+        lift = lift_drag_with(airspeed, pitch, A)[0]
         reaction = A[7] * A[8] - lift - py_max(t_ground, 0.0) * math.sin(pitch)
         if reaction > 0.0:
             thrust, ground = t_ground, True
@@ -127,7 +129,7 @@ def air_body_velocity(st: VehicleState) -> tuple[float, float]:
     Lift, drag and the stall depend on the flow, so the law tracks u_d on it; in calm air
     these are the inertial u and w.
     """
-    return st.airspeed_mps * math.cos(st.alpha_rad), st.airspeed_mps * math.sin(st.alpha_rad)
+    return air_body_of(st.airspeed_mps, st.alpha_rad)  # type: ignore[no-any-return]
 
 
 def thrust_air_n(st: VehicleState, u_dot_wanted: float, af: Airframe, env: Environment) -> float:
@@ -167,7 +169,7 @@ def unified_law(
     u is the air-relative one (:func:`air_body_velocity`), or with ``on_ground_speed`` the
     inertial one (the roll-out stops over the ground, whatever the wind).
     """
-    u = st.u_mps if on_ground_speed else st.airspeed_mps * math.cos(st.alpha_rad)
+    u = st.u_mps if on_ground_speed else air_body_velocity(st)[0]
     out = law_kernel(
         u,
         st.airspeed_mps,

@@ -16,7 +16,7 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
-from fw_offboard.airframe import estimate_of, stall_alphas, stall_speed_mps, truth_of
+from fw_offboard.airframe import estimate_of, stall_alpha_rad, stall_speed_mps, truth_of
 from fw_offboard.config import Config
 from fw_offboard.records import ContactEvent, LawRecord, PlantRecord
 from fw_offboard.state import VehicleState
@@ -248,8 +248,7 @@ class SummaryBuilder:
     def __init__(self, cfg: Config) -> None:
         self.cfg = cfg
         self.truth = truth_of(cfg.airframe, cfg.truth)
-        t = self.truth
-        self._stall_a = stall_alphas(t.cl0, t.cl_alpha_per_rad, t.cl_max)
+        self._stall_a = stall_alpha_rad(self.truth)
         self._target_alt_m = cfg.scenario.target_alt_m
         #: The running figures (:class:`Acc`), which :func:`observe_of` keeps.
         self.acc = np.zeros(ACC_SIZE)

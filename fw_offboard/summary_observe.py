@@ -7,6 +7,7 @@ from __future__ import annotations
 
 from enum import IntEnum
 
+from fw_offboard.airframe import stalled_of
 from fw_offboard.jit import kernel, py_max
 from fw_offboard.records import Phase
 
@@ -17,8 +18,6 @@ LANDING_ARM_HEIGHT_M = 3.0
 
 #: The altitude counts as reached (the hold error is measured from then on) within this, m.
 HOLD_REACHED_M = 0.05
-#: The law phases in which a touchdown is the landing.
-LANDING_PHASES = (Phase.APPROACH, Phase.FLARE)
 
 
 class Acc(IntEnum):
@@ -72,10 +71,11 @@ def observe_of(
     acc[Acc.LAST_T] = t_us
     if on_ground:
         acc[Acc.MAX_PITCH_GROUND] = py_max(acc[Acc.MAX_PITCH_GROUND], pitch)
-    elif not stall_a[0] <= alpha <= stall_a[1]:
+    elif stalled_of(alpha, stall_a):
         acc[Acc.STALL] = 1.0
     if acc[Acc.ARMED_HAS] == 0.0 and not on_ground:
-        # without a phase (the plant side), the height says it
+        # in the landing phases (approach, flare); without a phase (the plant side), the
+        # height says it
         landing = (
             phase == Phase.APPROACH or phase == Phase.FLARE
             if has_law

@@ -25,6 +25,7 @@ import math
 from dataclasses import dataclass
 
 from fw_offboard.config import ATTITUDE_TIME_CONSTANT_S, RATE_TIME_CONSTANT_S
+from fw_offboard.jit import kernel
 from fw_offboard.px4 import pitch_from_quaternion
 
 
@@ -67,8 +68,27 @@ def pitch_rate_setpoint(pitch_sp_rad: float, pitch_rad: float, gains: AttitudeLo
     gains : AttitudeLoopGains
         Time constant and rate limits.
     """
-    q_sp = (pitch_sp_rad - pitch_rad) / gains.attitude_time_constant_s
-    return _clamp(q_sp, -gains.pitch_rate_max_neg_radps, gains.pitch_rate_max_pos_radps)
+    return pitch_rate_setpoint_of(  # type: ignore[no-any-return]
+        pitch_sp_rad,
+        pitch_rad,
+        gains.attitude_time_constant_s,
+        gains.pitch_rate_max_pos_radps,
+        gains.pitch_rate_max_neg_radps,
+    )
+
+
+@kernel
+def pitch_rate_setpoint_of(
+    pitch_sp_rad: float,
+    pitch_rad: float,
+    attitude_time_constant_s: float,
+    rate_max_pos_radps: float,
+    rate_max_neg_radps: float,
+) -> float:
+    """:func:`pitch_rate_setpoint` with the gains unpacked (a kernel)."""
+    q_sp = (pitch_sp_rad - pitch_rad) / attitude_time_constant_s
+    lo, hi = -rate_max_neg_radps, rate_max_pos_radps
+    return lo if q_sp < lo else hi if q_sp > hi else q_sp
 
 
 def pitch_accel_from_rate(q_sp_radps: float, q_radps: float, gains: AttitudeLoopGains) -> float:

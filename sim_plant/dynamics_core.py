@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import math
 
-from fw_offboard.airframe import V_EPS_MPS, elevator_pitch_accel, lift_drag_of
+from fw_offboard.airframe import V_EPS_MPS, elevator_pitch_accel, lift_drag_with
 from fw_offboard.jit import kernel
 
 _BISECT_ITERATIONS = 40
@@ -28,11 +28,6 @@ _LIFTOFF, _TOUCHDOWN, _STOPPED, _TAIL = 0, 1, 2, 3
 _NO_EVENT = -1
 #: Indices into the plant constants ``P``.
 _P_MASS, _P_G, _P_TMAX, _P_MU, _P_TAIL = 15, 16, 17, 18, 19
-
-
-@kernel
-def _lift_drag(v, a, P):
-    return lift_drag_of(v, a, P[0], P[1], P[2], P[3], P[4], P[5], P[6])
 
 
 @kernel
@@ -122,7 +117,7 @@ def _air_deriv(y, T, tau_in, has_elev, elev, hw, up, qg, P):
         a, sa, ca = math.atan2(wa, ua), wa / v, ua / v
     else:
         a, sa, ca = th, st, ct
-    lift, drag = _lift_drag(v, a, P)
+    lift, drag = lift_drag_with(v, a, P)
     g, m = P[_P_G], P[_P_MASS]
     tau = _tau(tau_in, has_elev, elev, v, a, q - qg, P)
     return (
@@ -175,7 +170,7 @@ def _ground_aero(V, th, hw, up, P):
     """
     va = V + hw
     if up == 0.0 or va <= 0.0:
-        lift, drag = _lift_drag(abs(va), th, P)
+        lift, drag = lift_drag_with(abs(va), th, P)
         if va < 0:
             drag = -drag
         return abs(va), th, lift, drag, lift, -drag
@@ -183,7 +178,7 @@ def _ground_aero(V, th, hw, up, P):
     # model's range (a flat plate there pushes straight down, into the runway).
     ga = min(max(math.atan2(-up, va), -GROUND_FLOW_TILT_MAX_RAD), GROUND_FLOW_TILT_MAX_RAD)
     v = va / math.cos(ga)
-    lift, drag = _lift_drag(v, th - ga, P)
+    lift, drag = lift_drag_with(v, th - ga, P)
     sg, cg = math.sin(ga), math.cos(ga)
     return v, th - ga, lift, drag, lift * cg - drag * sg, -lift * sg - drag * cg
 
@@ -391,7 +386,7 @@ def forces_kernel(s, T_in, tau_in, has_elev, elev, hw, up, qg, P):
         )
         return (va, alpha, lift, drag, max(R, 0.0), fric, tau, 0.0, V)
     v, a = _air_relative(s[2], s[3], th, hw, up)
-    lift, drag = _lift_drag(v, a, P)
+    lift, drag = lift_drag_with(v, a, P)
     u, w = s[2], s[3]
     return (
         v,

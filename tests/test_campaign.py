@@ -234,12 +234,12 @@ def test_ctrl_c_keeps_the_finished_runs_and_resume_completes_them(reference, tmp
         [*cmd, "--workers", "1", "--batch-size", "2"], env=env, stderr=subprocess.PIPE, text=True
     )
     try:
-        deadline = time.monotonic() + 30
+        deadline = time.monotonic() + 120  # a busy laptop: waiting, not timing
         while len(list((out / "parts").glob("runs-*.parquet"))) < 2:
             assert time.monotonic() < deadline and proc.poll() is None
             time.sleep(0.05)
         proc.send_signal(signal.SIGINT)
-        _, err = proc.communicate(timeout=30)
+        _, err = proc.communicate(timeout=120)
     finally:
         if proc.poll() is None:
             proc.kill()
@@ -255,7 +255,7 @@ def test_ctrl_c_keeps_the_finished_runs_and_resume_completes_them(reference, tmp
     first_parts = {p.name: p.stat().st_mtime_ns for p in (out / "parts").glob("runs-*")}
 
     resumed = subprocess.run(
-        [*cmd, "--resume", "--workers", "2"], env=env, capture_output=True, text=True, timeout=60
+        [*cmd, "--resume", "--workers", "2"], env=env, capture_output=True, text=True, timeout=120
     )
     assert resumed.returncode == 0, resumed.stderr
     assert f"{n} ({n - done} flown now)" in resumed.stdout

@@ -8,7 +8,7 @@ from fw_offboard.config import Config
 from fw_offboard.jit import kernel, py_max, py_min
 from fw_offboard.records import ContactEvent, EventRecord, PlantRecord
 from fw_offboard.state import Command, VehicleState
-from sim_plant.attitude_loop import AttitudeLoopGains
+from sim_plant.attitude_loop import AttitudeLoopGains, pitch_rate_setpoint_of
 from sim_plant.dynamics import PlantInputs, PlantState
 from sim_plant.observe import initial_plant_state, vehicle_state
 from sim_plant.plant import Plant
@@ -37,10 +37,8 @@ def kept_loops(cfg: Config) -> tuple[float, ...]:
 def kept_tau_of(pitch, q, q_sp_cmd, pitch_sp_cmd, loops, dt_s):  # type: ignore[no-untyped-def]
     """The tau PX4's loops fly a kept setpoint with over one physics step of ``dt_s``, on the
     pitch and rate of now (:func:`kept_loops`; a kernel)."""
-    if loops[0] > 0.0:  # the attitude loop (sim_plant.attitude_loop.pitch_rate_setpoint)
-        q_sp = (pitch_sp_cmd - pitch) / loops[1]
-        lo, hi = -loops[4], loops[3]
-        q_sp = lo if q_sp < lo else hi if q_sp > hi else q_sp
+    if loops[0] > 0.0:  # the attitude loop
+        q_sp = pitch_rate_setpoint_of(pitch_sp_cmd, pitch, loops[1], loops[3], loops[4])
     else:
         q_sp = q_sp_cmd
     # q' = (q_sp - q) / T over the step: the tau that gives its exact end rate

@@ -30,7 +30,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from fw_offboard.airframe import estimate_of, stall_alphas, truth_of
+from fw_offboard.airframe import estimate_of, stall_alpha_rad, truth_of
 from fw_offboard.config import Config
 from fw_offboard.controller_core import controller_step
 from fw_offboard.controller_phase import controller_done, controller_start
@@ -294,7 +294,7 @@ def fly_compiled(cfg: Config, *, clock: Callable[[], float] = time.perf_counter)
         rng_turb,
         np.random.default_rng(cfg.sensors.seed),
         link_generators(cfg),
-        stall_alphas(af.cl0, af.cl_alpha_per_rad, af.cl_max),
+        stall_alpha_rad(af),
         pl,
         np.zeros((MAX_DELAYED, D_SIZE)),
         new_channels(),
