@@ -16,12 +16,13 @@ from dataclasses import dataclass
 
 from fw_offboard.airframe import estimate_of, stall_speed_mps
 from fw_offboard.config import Config
-from fw_offboard.controller_core import controller_step
+from fw_offboard.controller_core import controller_step_values
 from fw_offboard.controller_phase import controller_done, controller_start
 from fw_offboard.controller_tables import (
     PATH_SLOTS,
     WHY_TAKEOFF,
     Mem,
+    StepOut,
     abort_words,
     decision_words,
     new_memory,
@@ -104,7 +105,8 @@ class UnifiedController:
         first advanced over the time since the previous step, with the samples the law was
         given then held, as the plant saw them held.
         """
-        out = controller_step(self._mem, state_tuple(st), self._konst, *self._tables)
+        values = controller_step_values(self._mem, state_tuple(st), self._konst, *self._tables)
+        out = StepOut(*values)
         if out.decided:
             self._put_in_words()
         command = Command(

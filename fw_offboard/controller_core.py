@@ -389,3 +389,14 @@ def controller_step(mem, st, K, A, G, R, L, chk):
         changed,
         mem[Mem.DECISIONS] != decisions,
     )
+
+
+@kernel
+def controller_step_values(mem, st, K, A, G, R, L, chk):
+    """:func:`controller_step` for a Python caller: its :class:`StepOut` as a plain tuple.
+
+    numba hands a named tuple to Python by calling its class, and a Ctrl-C whose handler
+    runs in that call crashed the process (SIGSEGV in 3 of 60 interrupted ``sim`` runs);
+    a plain tuple is built without Python code (a kernel).
+    """
+    return controller_step(mem, st, K, A, G, R, L, chk)[:]

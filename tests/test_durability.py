@@ -109,3 +109,20 @@ def test_unwritable_parent_is_refused_before_flying(tmp_path):
     stdout, err = proc.communicate(timeout=60)
     assert proc.returncode == 2, err
     assert "is a file" in err and len(err.strip().splitlines()) == 1 and not stdout
+
+
+def test_the_controller_kernel_hands_python_a_plain_tuple():
+    """numba hands a named tuple to Python by calling its class: a Ctrl-C whose handler ran
+    in that call crashed ``sim`` (SIGSEGV in 3 of 60 interrupted runs). The step the runner
+    calls comes back as a plain tuple, which is built without running Python code."""
+    from fw_offboard.config import load_config
+    from fw_offboard.controller import UnifiedController
+    from fw_offboard.controller_core import controller_step_values
+    from fw_offboard.controller_tables import StepOut, state_tuple
+    from fw_offboard.state import VehicleState
+
+    st = VehicleState(0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, True)
+    c = UnifiedController(load_config(), st)
+    values = controller_step_values(c._mem, state_tuple(st), c._konst, *c._tables)
+    assert type(values) is tuple and len(values) == len(StepOut._fields)
+    assert c.step(st).command.thrust_n >= 0.0
