@@ -18,7 +18,6 @@ gust q_g, held constant over one physics step.
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -26,10 +25,8 @@ from fw_offboard.airframe import stall_speed_mps
 from fw_offboard.config import Airframe, Config, Environment, trigger_time_s
 from fw_offboard.jit import kernel, py_max
 from sim_plant.constants import FT_M
+from sim_plant.dryden import Dryden, dryden_advance
 from sim_plant.dynamics import WindSample
-
-if TYPE_CHECKING:
-    from sim_plant.dryden import Dryden
 
 #: Roughness length of the log profile (MIL-F-8785C terminal phase), m.
 Z0_M = 0.15 * FT_M
@@ -40,6 +37,18 @@ H_PROFILE_MIN_M = 3.0 * FT_M
 SHORT_FINAL_M = 5.0
 #: Steps of turbulence noise drawn at once (one generator call per block, not per step).
 NORMALS_BLOCK = 512
+
+# The wind's state, a block of a host's array from an offset: the gust (started, its start
+# time s, a last height kept, that height m), then the Dryden filters' unit-variance states
+# (u; w/q: three) and their W20. A block of the host's array and not an array of its own:
+# numba counts a reference in and out for each array a kernel is given, at every step.
+WS_G_ON, WS_G_T0, WS_G_HAS_ALT, WS_G_ALT = range(4)
+WS_TB_U, WS_TB_W0, WS_TB_W1, WS_TB_W2, WS_TB_W20 = range(4, 9)
+WS_SIZE = 9
+#: Gust start events (in the wind's numbers): none or a time, rotation speed, a height crossed.
+GUST_NONE, GUST_ROTATION, GUST_HEIGHT = 0, 1, 2
+#: Four standard normals for a step without turbulence (not read).
+NO_NORMALS = (0.0, 0.0, 0.0, 0.0)
 
 
 def mean_headwind_mps(env: Environment, alt_m: float) -> float:
@@ -73,8 +82,122 @@ def gust_value_of(t_since_s: float, length_s: float, hold: bool) -> float:
     return 0.5 * (1.0 - math.cos(math.pi * t_since_s / length_s))
 
 
+def wind_numbers(cfg: Config, airframe: Airframe) -> tuple[float, ...]:
+    """The wind's numbers for :func:`wind_of` (``W``): the headwind at 20 ft, log profile,
+    turbulence, span, gust on, (unused), the gust's event code, its height, the rotation
+    speed, the gust's length, hold shape, vertical and horizontal amplitudes.
+
+    Parameters
+    ----------
+    cfg
+        The run's configuration (``environment.*``; the flare height and rotation speed for
+        the gust's events).
+    airframe
+        The plant's airframe (span for q_g; stall speed for the "rotation" event).
+    """
+    env = cfg.environment
+    event = env.gust_at if _gust_start_s(cfg) is None and env.gust_at else ""
+    heights = {
+        "short_final": SHORT_FINAL_M,
+        "flare": cfg.reference.flare_height_m,
+        "mid_flare": 0.5 * cfg.reference.flare_height_m,
+    }
+    code = GUST_NONE if not event else GUST_ROTATION if event == "rotation" else GUST_HEIGHT
+    return (
+        env.headwind_mps,
+        1.0 if env.wind_profile == "log" else 0.0,
+        1.0 if env.turbulence == "dryden" and env.w20_mps > 0.0 else 0.0,
+        airframe.span_m,
+        1.0 if env.gust_vertical_mps != 0.0 or env.gust_horizontal_mps != 0.0 else 0.0,
+        0.0,
+        float(code),
+        heights.get(event, 0.0),
+        cfg.reference.vr_frac * stall_speed_mps(airframe, env),
+        env.gust_length_s,
+        1.0 if env.gust_shape == "hold" else 0.0,
+        env.gust_vertical_mps,
+        env.gust_horizontal_mps,
+    )
+
+
+def _gust_start_s(cfg: Config) -> float | None:
+    return trigger_time_s("environment.gust_at", cfg.environment.gust_at)
+
+
+def wind_start(cfg: Config, airframe: Airframe, rng: np.random.Generator) -> np.ndarray:
+    """The wind's state (``WS_SIZE``) at the run's start: the gust's start time when it is
+    given as one, and the Dryden filters' first state, drawn from ``rng`` (four normals).
+
+    Parameters
+    ----------
+    cfg, airframe
+        As for :func:`wind_numbers`.
+    rng
+        The turbulence's generator (``environment.seed``); drawn only with turbulence.
+    """
+    env, sc = cfg.environment, cfg.scenario
+    st = np.zeros(WS_SIZE)
+    start = _gust_start_s(cfg)
+    if start is not None:
+        st[WS_G_ON], st[WS_G_T0] = 1.0, start
+    if env.turbulence == "dryden" and env.w20_mps > 0.0:
+        alt0 = sc.landing_alt_m if sc.name == "landing" else 0.0
+        v0 = sc.landing_u_mps if sc.name == "landing" else 0.0
+        z = rng.standard_normal((1, 4))
+        turb = Dryden(env.w20_mps, airframe.span_m, np.array([alt0]), np.array([v0]), z)
+        st[WS_TB_U], st[WS_TB_W20] = turb.x_u[0], turb.w20_mps[0]
+        st[WS_TB_W0], st[WS_TB_W1], st[WS_TB_W2] = turb.x_w[0]
+    return st
+
+
+@kernel
+def wind_of(st, o, t_s, alt, on_ground, airspeed, dt_s, W, z):  # type: ignore[no-untyped-def]
+    """The wind of one physics step starting at ``t_s``: (headwind, updraft, q_g), in this
+    order: the mean profile, the turbulence (advanced by ``dt_s`` with the four standard
+    normals ``z``), the gust (armed by its event). ``st[o:o + WS_SIZE]`` is the wind's
+    state, updated; ``W`` the wind's numbers (:func:`wind_numbers`)."""
+    head = mean_headwind_of(W[0], W[1] > 0.0, alt)
+    up = 0.0
+    q_g = 0.0
+    if W[2] > 0.0:
+        x_u, x0, x1, x2, u_g, w_g, q_g = dryden_advance(
+            st[o + WS_TB_U],
+            st[o + WS_TB_W0],
+            st[o + WS_TB_W1],
+            st[o + WS_TB_W2],
+            alt,
+            airspeed,
+            dt_s,
+            z[0],
+            z[1],
+            z[2],
+            z[3],
+            st[o + WS_TB_W20],
+            W[3],
+        )
+        st[o + WS_TB_U], st[o + WS_TB_W0], st[o + WS_TB_W1], st[o + WS_TB_W2] = x_u, x0, x1, x2
+        head -= u_g  # u_g: air moving along +x (body x ~ horizontal here), i.e. a tailwind
+        up -= w_g
+    if W[4] > 0.0:
+        if st[o + WS_G_ON] == 0.0 and W[6] != GUST_NONE:
+            if W[6] == GUST_ROTATION:
+                hit = on_ground and airspeed >= W[8]
+            else:
+                prev_alt = st[o + WS_G_ALT]
+                hit = st[o + WS_G_HAS_ALT] > 0.0 and prev_alt > W[7] >= alt and not on_ground
+            if hit:
+                st[o + WS_G_ON], st[o + WS_G_T0] = 1.0, t_s
+        if st[o + WS_G_ON] > 0.0:
+            g = gust_value_of(t_s - st[o + WS_G_T0], W[9], W[10] > 0.0)
+            head += g * W[12]
+            up += g * W[11]
+    st[o + WS_G_HAS_ALT], st[o + WS_G_ALT] = 1.0, alt
+    return head, up, q_g
+
+
 class WindField:
-    """The run's wind: mean profile + turbulence + gust, sampled once per physics step.
+    """The run's wind for a Python host: :func:`wind_of` on its own state, sampled once per
+    physics step (the compiled mission calls the same kernel on its host's array).
 
     Parameters
     ----------
@@ -86,80 +209,43 @@ class WindField:
     """
 
     def __init__(self, cfg: Config, airframe: Airframe) -> None:
-        env = cfg.environment
-        self.env = env
-        self.turbulence: Dryden | None = None
-        if env.turbulence == "dryden" and env.w20_mps > 0.0:
-            from sim_plant.dryden import Dryden  # compiled: loaded only for turbulence
-
-            alt0 = cfg.scenario.landing_alt_m if cfg.scenario.name == "landing" else 0.0
-            v0 = cfg.scenario.landing_u_mps if cfg.scenario.name == "landing" else 0.0
-            self.rng = np.random.default_rng(env.seed)
-            self.turbulence = Dryden(
-                env.w20_mps,
-                airframe.span_m,
-                np.array([alt0]),
-                np.array([v0]),
-                self.rng.standard_normal((1, 4)),
-            )
-        self._alt, self._speed = np.zeros(1), np.zeros(1)
-        self._z = np.empty((0, 4))  # standard normals drawn ahead, in blocks
+        self.numbers = wind_numbers(cfg, airframe)
+        self.rng = np.random.default_rng(cfg.environment.seed)
+        self.state = wind_start(cfg, airframe, self.rng)
+        self._turbulent = self.numbers[2] > 0.0
+        self._z: list[tuple[float, ...]] = []  # standard normals drawn ahead, in blocks
         self._z_next = 0
-        self.gust_on = env.gust_vertical_mps != 0.0 or env.gust_horizontal_mps != 0.0
-        self.gust_start_s = trigger_time_s("environment.gust_at", env.gust_at)
-        self.gust_event = env.gust_at if self.gust_start_s is None and env.gust_at else ""
-        self.event_heights = {
-            "short_final": SHORT_FINAL_M,
-            "flare": cfg.reference.flare_height_m,
-            "mid_flare": 0.5 * cfg.reference.flare_height_m,
-        }
-        self.rotation_mps = cfg.reference.vr_frac * stall_speed_mps(airframe, env)
-        self._last_alt_m: float | None = None
 
     @property
     def calm(self) -> bool:
         """True when the wind is a constant headwind (no turbulence and no gust)."""
-        return self.turbulence is None and not self.gust_on and self.env.wind_profile == "uniform"
+        W = self.numbers
+        return W[1] == 0.0 and W[2] == 0.0 and W[4] == 0.0
 
     def sample(
         self, t_s: float, alt_m: float, on_ground: bool, airspeed_mps: float, dt_s: float
     ) -> WindSample:
         """The wind for the step starting at ``t_s`` (advancing the turbulence by ``dt_s``)."""
-        env = self.env
-        head = mean_headwind_mps(env, alt_m)
-        up = 0.0
-        q_g = 0.0
-        if self.turbulence is not None:
-            self._alt[0], self._speed[0] = alt_m, airspeed_mps
-            u_g, w_g, q_g = self.turbulence.step_one(self._alt, self._speed, dt_s, self._normals())
-            head -= u_g  # u_g: air moving along +x (body x ~ horizontal here), i.e. a tailwind
-            up -= w_g
-        if self.gust_on:
-            self._arm_gust(t_s, alt_m, on_ground, airspeed_mps)
-            if self.gust_start_s is not None:
-                g = gust_value(t_s - self.gust_start_s, env.gust_length_s, env.gust_shape)
-                head += g * env.gust_horizontal_mps
-                up += g * env.gust_vertical_mps
-        self._last_alt_m = alt_m
+        z = self._normals() if self._turbulent else NO_NORMALS
+        head, up, q_g = wind_of(
+            self.state,
+            0,
+            float(t_s),
+            float(alt_m),
+            bool(on_ground),
+            float(airspeed_mps),
+            float(dt_s),
+            self.numbers,
+            z,
+        )
         return WindSample(head, up, q_g)
 
-    def _normals(self) -> np.ndarray:
-        """The next step's four standard normals, a (1, 4) view of a block drawn ahead
-        (the generator fills its output in order, so the stream is the one-by-one draw's)."""
+    def _normals(self) -> tuple[float, ...]:
+        """The next step's four standard normals, from a block drawn ahead (the generator
+        fills its output in order, so the stream is the one-by-one draw's)."""
         i = self._z_next
-        if i >= self._z.shape[0]:
-            self._z, i = self.rng.standard_normal((NORMALS_BLOCK, 4)), 0
+        if i >= len(self._z):
+            self._z = [tuple(r) for r in self.rng.standard_normal((NORMALS_BLOCK, 4)).tolist()]
+            i = 0
         self._z_next = i + 1
-        return self._z[i : i + 1]
-
-    def _arm_gust(self, t_s: float, alt_m: float, on_ground: bool, airspeed_mps: float) -> None:
-        if self.gust_start_s is not None or not self.gust_event:
-            return
-        if self.gust_event == "rotation":
-            hit = on_ground and airspeed_mps >= self.rotation_mps
-        else:
-            h = self.event_heights[self.gust_event]
-            prev = self._last_alt_m
-            hit = prev is not None and prev > h >= alt_m and not on_ground
-        if hit:
-            self.gust_start_s = t_s
+        return self._z[i]

@@ -1,46 +1,41 @@
 """The embedded link's plant side, compiled, for :mod:`fw_offboard.links.embedded_batch`: the
 plant host's state as one array (``pl``: the layout below), one physics step with its wind
-(``Plant.step`` with ``WindField``), the measurement with its latency and noise
+(``Plant.step``), the measurement with its latency and noise
 (``EmbeddedLink.receive``, ``StateErrors``), and one control period (``EmbeddedLink``'s
 ``_apply`` and ``_follow``), each in the single flight's order, calling the single flight's
 own kernels (the dynamics, the Dryden filters, the noise, PX4's kept setpoint). Also what
-builds their inputs from a config: :func:`new_host`, :func:`wind_numbers`,
-:func:`sensor_numbers`.
+builds their inputs from a config: :func:`new_host` and :func:`sensor_numbers`.
+The wind is :func:`sim_plant.wind.wind_of`, WindField's own kernel, on its block of the
+host's array.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from fw_offboard.airframe import stall_speed_mps, truth_of
-from fw_offboard.config import Config, trigger_time_s
+from fw_offboard.airframe import truth_of
+from fw_offboard.config import Config
 from fw_offboard.jit import kernel
 from fw_offboard.links.embedded import kept_tau_of
-from sim_plant.dryden import Dryden, dryden_advance
 from sim_plant.dynamics_core import advance_kernel, forces_kernel
 from sim_plant.observe import initial_plant_state
 from sim_plant.state_errors import StateErrors, noisy_of
-from sim_plant.wind import SHORT_FINAL_M, gust_value_of, mean_headwind_of
-
-#: Gust start events (``Wind`` tuple): none or a time, rotation speed, a height crossed.
-GUST_NONE, GUST_ROTATION, GUST_HEIGHT = 0, 1, 2
+from sim_plant.wind import NO_NORMALS, WS_SIZE, wind_numbers, wind_of, wind_start
 
 # The run's own figures (``run_acc``); the summary's are SummaryBuilder's (``acc``).
 RA_PLAN_HAS, RA_PLAN_FIRST, RA_PLAN_LAST, RA_STEPS, RA_N_CONTACTS, RA_SIZE = range(6)
 
 # The plant host's state (``pl``): the state, sim time, the wind of the last step, the
-# inputs in force, the forces at the end of the last full step; then the gust's state, the
-# Dryden filters' and the measurement's bookkeeping. One array, because numba counts a
-# reference in and out for each array a kernel is given, and these are given every step.
+# inputs in force, the forces at the end of the last full step; then the wind's state
+# (``sim_plant.wind``'s block) and the measurement's bookkeeping. One array, because numba
+# counts a reference in and out for each array a kernel is given, and these are given every
+# step.
 H_X, H_ALT, H_U, H_W, H_PITCH, H_Q, H_GROUND, H_T_US, H_HW, H_UP, H_QG, H_IN_T, H_IN_TAU = range(13)
 H_F = 13  # 9 forces: airspeed, alpha, lift, drag, R, friction, tau, climb rate, ground speed
-# the gust: started, its start time s, a last height kept, that height m
-H_G_ON, H_G_T0, H_G_HAS_ALT, H_G_ALT = range(H_F + 9, H_F + 13)
-# the Dryden filters' unit-variance states (u; w/q: three) and their W20
-H_TB_U, H_TB_W0, H_TB_W1, H_TB_W2, H_TB_W20 = range(H_F + 13, H_F + 18)
+H_WIND = H_F + 9  # the wind's state: WS_SIZE numbers
 # the measurement's latency buffer: its first row kept, rows kept
-H_M_HEAD, H_M_COUNT = H_F + 18, H_F + 19
-H_SIZE = H_F + 20
+H_M_HEAD, H_M_COUNT = H_WIND + WS_SIZE, H_WIND + WS_SIZE + 1
+H_SIZE = H_WIND + WS_SIZE + 2
 # A truth kept for the sensor latency (a row of ``delayed``): time, the state, the forces.
 D_T, D_STATE, D_F, D_SIZE = 0, 1, 8, 17
 
@@ -58,48 +53,6 @@ def record_contact(contacts, run_acc, kind, ts, x, airspeed, pitch, sink):
 
 
 @kernel
-def wind_of(pl, t_s, alt, on_ground, airspeed, dt_s, W, z):
-    """The wind of one physics step: WindField.sample's order (profile, turbulence, gust);
-    ``z`` the step's four turbulence normals."""
-    head = mean_headwind_of(W[0], W[1] > 0.0, alt)
-    up = 0.0
-    q_g = 0.0
-    if W[2] > 0.0:
-        x_u, x0, x1, x2, u_g, w_g, q_g = dryden_advance(
-            pl[H_TB_U],
-            pl[H_TB_W0],
-            pl[H_TB_W1],
-            pl[H_TB_W2],
-            alt,
-            airspeed,
-            dt_s,
-            z[0],
-            z[1],
-            z[2],
-            z[3],
-            pl[H_TB_W20],
-            W[3],
-        )
-        pl[H_TB_U], pl[H_TB_W0], pl[H_TB_W1], pl[H_TB_W2] = x_u, x0, x1, x2
-        head -= u_g  # u_g: air moving along +x, a tailwind
-        up -= w_g
-    if W[4] > 0.0:
-        if pl[H_G_ON] == 0.0 and W[6] != GUST_NONE:
-            if W[6] == GUST_ROTATION:
-                hit = on_ground and airspeed >= W[8]
-            else:
-                hit = pl[H_G_HAS_ALT] > 0.0 and pl[H_G_ALT] > W[7] >= alt and not on_ground
-            if hit:
-                pl[H_G_ON], pl[H_G_T0] = 1.0, t_s
-        if pl[H_G_ON] > 0.0:
-            g = gust_value_of(t_s - pl[H_G_T0], W[9], W[10] > 0.0)
-            head += g * W[12]
-            up += g * W[11]
-    pl[H_G_HAS_ALT], pl[H_G_ALT] = 1.0, alt
-    return head, up, q_g
-
-
-@kernel
 def host_state_of(pl):
     """The plant's state tuple (:func:`~sim_plant.dynamics_core.advance_kernel`'s) in ``pl``."""
     return (pl[H_X], pl[H_ALT], pl[H_U], pl[H_W], pl[H_PITCH], pl[H_Q], pl[H_GROUND] > 0.0)
@@ -112,13 +65,13 @@ def plant_step_of(pl, thrust, tau, with_forces, P, T, W, rng, contacts, run_acc)
     dt_s, dt_us = T[0], T[1]
     t0 = pl[H_T_US]
     pl[H_IN_T], pl[H_IN_TAU] = thrust, tau
-    z = (0.0, 0.0, 0.0, 0.0)
+    z = NO_NORMALS
     if W[2] > 0.0:
         z0 = rng.standard_normal()
         z1 = rng.standard_normal()
         z2 = rng.standard_normal()
         z = (z0, z1, z2, rng.standard_normal())
-    hw, up, qg = wind_of(pl, t0 * 1e-6, pl[H_ALT], pl[H_GROUND] > 0.0, pl[H_F], dt_s, W, z)
+    hw, up, qg = wind_of(pl, H_WIND, t0 * 1e-6, pl[H_ALT], pl[H_GROUND] > 0.0, pl[H_F], dt_s, W, z)
     pl[H_HW], pl[H_UP], pl[H_QG] = hw, up, qg
     s, _T, n_ev, ev, f = advance_kernel(
         host_state_of(pl), thrust, tau, False, 0.0, dt_s, hw, up, qg, P
@@ -237,37 +190,6 @@ def period_of(pl, follow, cmd, thrust, tau, P, T, S, E, W, rng, delayed, contact
     return True, rec_alpha
 
 
-def wind_numbers(cfg: Config) -> tuple[tuple[float, ...], float | None]:
-    """The wind's numbers for :func:`wind_of` (``W``), and the gust's start time when it is
-    given as one."""
-    env = cfg.environment
-    af = truth_of(cfg.airframe, cfg.truth)
-    start = trigger_time_s("environment.gust_at", env.gust_at)
-    event = env.gust_at if start is None and env.gust_at else ""
-    heights = {
-        "short_final": SHORT_FINAL_M,
-        "flare": cfg.reference.flare_height_m,
-        "mid_flare": 0.5 * cfg.reference.flare_height_m,
-    }
-    code = GUST_NONE if not event else GUST_ROTATION if event == "rotation" else GUST_HEIGHT
-    W = (
-        env.headwind_mps,
-        1.0 if env.wind_profile == "log" else 0.0,
-        1.0 if env.turbulence == "dryden" and env.w20_mps > 0.0 else 0.0,
-        af.span_m,
-        1.0 if env.gust_vertical_mps != 0.0 or env.gust_horizontal_mps != 0.0 else 0.0,
-        0.0,
-        float(code),
-        heights.get(event, 0.0),
-        cfg.reference.vr_frac * stall_speed_mps(af, env),
-        env.gust_length_s,
-        1.0 if env.gust_shape == "hold" else 0.0,
-        env.gust_vertical_mps,
-        env.gust_horizontal_mps,
-    )
-    return W, start
-
-
 def sensor_numbers(cfg: Config) -> tuple[float, ...]:
     """The sensor errors' numbers for :func:`measure_of` (``S``): active, noisy, latency
     us, the six sigmas."""
@@ -286,7 +208,7 @@ def new_host(
     """The plant host at the run's start: its state array (``pl``), the wind's numbers
     (``W``) and the turbulence generator, with the draws WindField makes at its start
     already made (the filters' first state); ``P`` the plant's constants."""
-    env, sc = cfg.environment, cfg.scenario
+    env = cfg.environment
     af = truth_of(cfg.airframe, cfg.truth)
     p0 = initial_plant_state(cfg)
     pl = np.zeros(H_SIZE)
@@ -295,15 +217,7 @@ def new_host(
     pl[H_HW] = env.headwind_mps  # the plant's first wind: the config's, uniform
     s0 = (*(float(v) for v in pl[:6]), bool(p0.on_ground))
     pl[H_F : H_F + 9] = forces_kernel(s0, 0.0, 0.0, False, 0.0, pl[H_HW], 0.0, 0.0, P)
-    W, gust_start = wind_numbers(cfg)
-    if gust_start is not None:
-        pl[H_G_ON], pl[H_G_T0] = 1.0, gust_start
+    W = wind_numbers(cfg, af)
     rng_turb = np.random.default_rng(env.seed)
-    if W[2] > 0.0:  # WindField's draws: the filter's start, then four per physics step
-        alt0 = sc.landing_alt_m if sc.name == "landing" else 0.0
-        v0 = sc.landing_u_mps if sc.name == "landing" else 0.0
-        start = rng_turb.standard_normal((1, 4))
-        turb = Dryden(env.w20_mps, af.span_m, np.array([alt0]), np.array([v0]), start)
-        pl[H_TB_U], pl[H_TB_W20] = turb.x_u[0], turb.w20_mps[0]
-        pl[H_TB_W0], pl[H_TB_W1], pl[H_TB_W2] = turb.x_w[0]
+    pl[H_WIND : H_WIND + WS_SIZE] = wind_start(cfg, af, rng_turb)  # WindField's first draws
     return pl, W, rng_turb
