@@ -201,6 +201,26 @@ def trigger_time_s(key: str, trigger: str) -> float | None:
     return t
 
 
+#: The "short_final" event is descending through this height, m.
+SHORT_FINAL_M = 5.0
+
+
+def trigger_height_m(cfg: Config, event: str) -> float:
+    """The height a :data:`Trigger` event is descending through ("short_final": 5 m,
+    "flare": ``reference.flare_height_m``, "mid_flare": half of it); 0 for the others.
+
+    Parameters
+    ----------
+    cfg
+        The run's configuration (the flare height).
+    event
+        The event's name.
+    """
+    flare = cfg.reference.flare_height_m
+    heights = {"short_final": SHORT_FINAL_M, "flare": flare, "mid_flare": 0.5 * flare}
+    return heights.get(event, 0.0)
+
+
 def _coerce(key: str, annotation: Any, value: Any) -> Any:
     """Return ``value`` as the field's type, or raise ConfigError naming ``key``."""
     if annotation is Trigger:  # a time (a TOML number) or an event name
@@ -328,6 +348,7 @@ __all__ = [
     "Sensors",
     "Setpoint",
     "Sim",
+    "SHORT_FINAL_M",
     "TRIGGER_EVENTS",
     "Trigger",
     "Truth",
@@ -338,6 +359,7 @@ __all__ = [
     "as_parameters",
     "load_config",
     "parse_set",
+    "trigger_height_m",
     "trigger_time_s",
     "validate",
 ]

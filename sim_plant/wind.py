@@ -22,7 +22,7 @@ import math
 import numpy as np
 
 from fw_offboard.airframe import stall_speed_mps
-from fw_offboard.config import Airframe, Config, Environment, trigger_time_s
+from fw_offboard.config import Airframe, Config, Environment, trigger_height_m, trigger_time_s
 from fw_offboard.jit import kernel, py_max
 from sim_plant.constants import FT_M
 from sim_plant.dryden import Dryden, dryden_advance
@@ -33,8 +33,6 @@ Z0_M = 0.15 * FT_M
 #: The profile's reference height (20 ft) and its floor (3 ft), m.
 H20_M = 20.0 * FT_M
 H_PROFILE_MIN_M = 3.0 * FT_M
-#: Descending through this height is the "short_final" event.
-SHORT_FINAL_M = 5.0
 #: Steps of turbulence noise drawn at once (one generator call per block, not per step).
 NORMALS_BLOCK = 512
 
@@ -97,11 +95,6 @@ def wind_numbers(cfg: Config, airframe: Airframe) -> tuple[float, ...]:
     """
     env = cfg.environment
     event = env.gust_at if _gust_start_s(cfg) is None and env.gust_at else ""
-    heights = {
-        "short_final": SHORT_FINAL_M,
-        "flare": cfg.reference.flare_height_m,
-        "mid_flare": 0.5 * cfg.reference.flare_height_m,
-    }
     code = GUST_NONE if not event else GUST_ROTATION if event == "rotation" else GUST_HEIGHT
     return (
         env.headwind_mps,
@@ -111,7 +104,7 @@ def wind_numbers(cfg: Config, airframe: Airframe) -> tuple[float, ...]:
         1.0 if env.gust_vertical_mps != 0.0 or env.gust_horizontal_mps != 0.0 else 0.0,
         0.0,
         float(code),
-        heights.get(event, 0.0),
+        trigger_height_m(cfg, event),
         cfg.reference.vr_frac * stall_speed_mps(airframe, env),
         env.gust_length_s,
         1.0 if env.gust_shape == "hold" else 0.0,

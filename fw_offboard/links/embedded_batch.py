@@ -58,8 +58,6 @@ from fw_offboard.links.embedded_core import (
 )
 from fw_offboard.links.faults import with_faults
 from fw_offboard.links.faults_core import (
-    C_LAST,
-    C_SEQ,
     CMD_SIZE,
     L_HAS_CMD,
     L_HAS_START,
@@ -67,11 +65,13 @@ from fw_offboard.links.faults_core import (
     L_START,
     LK_SIZE,
     Q_MSG,
+    draws_of,
     fault_numbers,
     link_generators,
     new_channels,
     offer_of,
     outage_now_of,
+    pass_through_of,
     take_of,
     watch_of,
 )
@@ -149,11 +149,10 @@ def mission_kernel(
         return OUT_OF_BUFFER
     lk[L_NOW] = st[0]
     if faulty:
-        if watch_of(lk, st, F) and lk[L_HAS_START] == 0.0:
+        if watch_of(lk, st, F[8], F[9], F[10], F[11]) and lk[L_HAS_START] == 0.0:
             lk[L_HAS_START], lk[L_START] = 1.0, st[0]
         outage_now_of(lk, chan, F)
-        chan[0, C_LAST] = chan[0, C_SEQ]  # the first state always gets through
-        chan[0, C_SEQ] += 1.0
+        pass_through_of(chan, 0)  # the first state always gets through
     for k in range(11):
         last[k] = st[k]
     controller_start(mem, st, K)
@@ -169,9 +168,11 @@ def mission_kernel(
         rec_ground, rec_pitch, rec_alt = pl[H_GROUND] > 0.0, pl[H_PITCH], pl[H_ALT]
         deliver = True
         if faulty:  # FaultyLink.send
-            if not offer_of(chan, q, 1, lk[L_NOW], cmd, outage_now_of(lk, chan, F), F, rngs_link):
+            outage = outage_now_of(lk, chan, F)
+            u_loss, u_burst, jitter = draws_of(rngs_link, 1, F)
+            if offer_of(chan, q, 1, lk[L_NOW], cmd, outage, F, u_loss, u_burst, jitter) < 0:
                 return OUT_OF_BUFFER
-            r = take_of(chan, q, 1, lk[L_NOW])
+            r, _stale = take_of(chan, q, 1, lk[L_NOW])
             deliver = r >= 0
             if deliver:
                 c = q[1, r]
@@ -239,11 +240,13 @@ def mission_kernel(
             return OUT_OF_BUFFER
         if faulty:
             lk[L_NOW] = got[0]
-            if watch_of(lk, got, F) and lk[L_HAS_START] == 0.0:
+            if watch_of(lk, got, F[8], F[9], F[10], F[11]) and lk[L_HAS_START] == 0.0:
                 lk[L_HAS_START], lk[L_START] = 1.0, got[0]
-            if not offer_of(chan, q, 0, got[0], got, outage_now_of(lk, chan, F), F, rngs_link):
+            outage = outage_now_of(lk, chan, F)
+            u_loss, u_burst, jitter = draws_of(rngs_link, 0, F)
+            if offer_of(chan, q, 0, got[0], got, outage, F, u_loss, u_burst, jitter) < 0:
                 return OUT_OF_BUFFER
-            r = take_of(chan, q, 0, got[0])
+            r, _stale = take_of(chan, q, 0, got[0])
             if r >= 0:
                 m = q[0, r, Q_MSG:]
                 st = (m[0], m[1], m[2], m[3], m[4], m[5], m[6], m[7], m[8], m[9], m[10])

@@ -36,6 +36,10 @@ direction), each drawn once a message when its fault is on. What was injected go
 the event log (:meth:`FaultyLink.drain_events`): each outage as it starts and ends, and a
 tally of the counts every :data:`TALLY_EVERY_S` of link time when it changed and at the
 run's end (the runner's last ``drain_events``, the one after its last ``receive``).
+
+The model itself is :mod:`fw_offboard.links.faults_core`'s kernels, which the compiled
+mission calls too; this module hosts them around a link: the queues and the link's state
+in arrays, the messages on their way by sequence number, the counts and the events.
 """
 
 from __future__ import annotations
@@ -45,18 +49,49 @@ from typing import Generic, Protocol, TypeVar, runtime_checkable
 
 import numpy as np
 
-from fw_offboard.airframe import estimate_of, stall_speed_mps
-from fw_offboard.config import TRIGGER_EVENTS, Config, LinkFaults, trigger_time_s
+from fw_offboard.config import Config
 from fw_offboard.links import Link
+from fw_offboard.links.faults_core import (
+    BURST,
+    C_LAST,
+    C_N,
+    C_SEQ,
+    IN_OUTAGE,
+    L_HAS_START,
+    L_IN_OUTAGE,
+    L_NOW,
+    L_START,
+    LK_SIZE,
+    LOST,
+    Q_MSG,
+    Q_SEQ,
+    SENT,
+    WATCH_NONE,
+    fault_numbers,
+    faults_on,
+    link_generators,
+    new_channels,
+    offer_of,
+    outage_now_of,
+    pass_through_of,
+    take_of,
+    watch_numbers,
+    watch_of,
+)
 from fw_offboard.records import ContactEvent, EventRecord, PlantRecord
 from fw_offboard.state import Command, VehicleState
 
 #: How often (link time) the tally of injected faults is logged while it changes.
 TALLY_EVERY_S = 5.0
-#: "short_final" is descending through this height.
-SHORT_FINAL_M = 5.0
+#: Queue rows a direction starts with (it grows when a long latency needs more).
+QUEUE_ROWS = 16
+#: What a queue row carries of a message here: nothing (one unused number; the message is
+#: kept by its sequence number).
+NO_MSG = (0.0,)
 
 M = TypeVar("M")
+
+__all__ = ["Counts", "FaultyLink", "TriggerWatch", "faults_on", "state_tuple", "with_faults"]
 
 
 @runtime_checkable
@@ -66,25 +101,33 @@ class HoldingLink(Protocol):
     def hold(self) -> None: ...
 
 
-def faults_on(f: LinkFaults) -> bool:
-    """Whether ``f`` injects anything."""
-    outage = f.outage_s > 0.0 and f.outage_at != ""
-    return f.loss_prob > 0 or f.burst_loss_prob > 0 or f.latency_s > 0 or f.jitter_s > 0 or outage
-
-
 def with_faults(link: Link, cfg: Config) -> Link:
     """``link`` behind ``cfg.link``'s faults, or ``link`` itself when there are none."""
     return FaultyLink(link, cfg) if faults_on(cfg.link) else link
 
 
-class TriggerWatch:
-    """When a :data:`~fw_offboard.config.Trigger` happens, seen in successive states.
+def state_tuple(st: VehicleState) -> tuple[float, ...]:
+    """A measured state as the kernels take it: time us, x, altitude, ground speed, climb
+    rate, u, pitch, q, airspeed, alpha, on the ground (1 or 0)."""
+    return (
+        float(st.timestamp_us),
+        float(st.x_m),
+        float(st.alt_m),
+        float(st.ground_speed_mps),
+        float(st.climb_rate_mps),
+        float(st.u_mps),
+        float(st.pitch_rad),
+        float(st.q_radps),
+        float(st.airspeed_mps),
+        float(st.alpha_rad),
+        1.0 if st.on_ground else 0.0,
+    )
 
-    Events (``fw_offboard.config.TRIGGER_EVENTS``): "rotation", on the ground at an
-    airspeed >= ``reference.vr_frac`` x the law's stall speed; "short_final", "flare" and
-    "mid_flare", descending (climb rate < 0) through :data:`SHORT_FINAL_M`,
-    ``reference.flare_height_m`` and half of it. A time counts from the first state.
-    Each trigger fires once.
+
+class TriggerWatch:
+    """When a :data:`~fw_offboard.config.Trigger` happens, seen in successive states: the
+    kernel :func:`~fw_offboard.links.faults_core.watch_of` on its own state (what it watches
+    for: :func:`~fw_offboard.links.faults_core.watch_numbers`). Each trigger fires once.
 
     Parameters
     ----------
@@ -97,33 +140,16 @@ class TriggerWatch:
     """
 
     def __init__(self, trigger: str, cfg: Config, key: str = "link.outage_at") -> None:
-        at_s = trigger_time_s(key, trigger)
-        self.at_us = None if at_s is None else round(at_s * 1e6)
-        self.event = trigger if trigger in TRIGGER_EVENTS else None
-        af = estimate_of(cfg.airframe, cfg.estimate)
-        self.vr_mps = cfg.reference.vr_frac * stall_speed_mps(af, cfg.environment)
-        flare = cfg.reference.flare_height_m
-        self.height_m = {"short_final": SHORT_FINAL_M, "flare": flare, "mid_flare": flare / 2}
-        self.t0_us: int | None = None
-        self.prev: VehicleState | None = None
+        self.numbers = watch_numbers(trigger, cfg, key)
+        #: The time of the state the trigger fired at, None before.
         self.fired_us: int | None = None
+        self._lk = np.zeros(LK_SIZE)
 
     def update(self, st: VehicleState) -> bool:
         """Take the next state; True at the one where the trigger happens (once)."""
-        prev, self.prev = self.prev, st
-        if self.t0_us is None:
-            self.t0_us = st.timestamp_us
-        if self.fired_us is not None:
+        if self.numbers[0] == WATCH_NONE:
             return False
-        if self.at_us is not None:
-            hit = st.timestamp_us - self.t0_us >= self.at_us
-        elif self.event == "rotation":
-            hit = st.on_ground and st.airspeed_mps >= self.vr_mps
-        elif self.event is not None:
-            h = self.height_m[self.event]
-            hit = prev is not None and prev.alt_m > h >= st.alt_m and st.climb_rate_mps < 0.0
-        else:
-            hit = False
+        hit = bool(watch_of(self._lk, state_tuple(st), *self.numbers))
         if hit:
             self.fired_us = st.timestamp_us
         return hit
@@ -149,78 +175,73 @@ class Counts:
 
 
 class Channel(Generic[M]):
-    """One direction of the link: loss, bursts and latency of its messages.
+    """One direction of the link: loss, bursts and latency of its messages
+    (:func:`~fw_offboard.links.faults_core.offer_of` and ``take_of`` on the link's queues),
+    with the messages on their way kept by sequence number and what happened counted.
 
     Parameters
     ----------
-    faults : LinkFaults
-        Probabilities, burst length, latency and jitter.
+    link : FaultyLink
+        The link whose queues (``chan``, ``q``) and numbers (``F``) it uses.
+    d : int
+        Its direction: 0 the states, 1 the setpoints.
     rngs : tuple of 3 numpy Generators
         For the independent loss, the burst chain and the jitter.
     """
 
-    def __init__(self, faults: LinkFaults, rngs: tuple[np.random.Generator, ...]) -> None:
-        self.f = faults
+    def __init__(self, link: FaultyLink, d: int, rngs: tuple[np.random.Generator, ...]) -> None:
+        self.link, self.d = link, d
         self.rng_loss, self.rng_burst, self.rng_jitter = rngs
-        pi, r = faults.burst_loss_prob, 1.0 / faults.burst_length_mean
-        self.p_bad = r * pi / (1.0 - pi)
-        self.p_good = r
-        self.bad = False
         self.counts = Counts()
-        self._queue: list[tuple[int, int, M]] = []  # (arrival us, seq, message)
-        self._seq = 0
-        self._last_seq = -1
+        self._msgs: dict[int, M] = {}  # on their way, by sequence number
 
     def offer(self, now_us: int, msg: M, outage: bool = False) -> bool:
         """Send ``msg`` at ``now_us``; returns whether it is on its way (not lost)."""
-        f, c = self.f, self.counts
+        link, c = self.link, self.counts
+        F = link.F
         c.sent += 1
-        lost = f.loss_prob > 0.0 and self.rng_loss.random() < f.loss_prob
-        if f.burst_loss_prob > 0.0:
-            u = self.rng_burst.random()
-            self.bad = u >= self.p_good if self.bad else u < self.p_bad
-        delay_s = f.latency_s
-        if f.jitter_s > 0.0:
-            delay_s += self.rng_jitter.uniform(-f.jitter_s, f.jitter_s)
-        if outage:
-            c.outage += 1
-        elif lost:
-            c.lost += 1
-        elif self.bad:
-            c.burst += 1
-        else:
-            arrival = now_us + max(round(delay_s * 1e6), 0)
-            self._queue.append((arrival, self._seq, msg))
-            self._seq += 1
+        # the draws of faults_core.draws_of, made here (see faults_core's notes)
+        u_loss = self.rng_loss.random() if F[1] > 0.0 else 1.0
+        u_burst = self.rng_burst.random() if F[2] > 0.0 else 0.0
+        jitter_s = self.rng_jitter.uniform(-F[6], F[6]) if F[6] > 0.0 else 0.0
+        if link.chan[self.d, C_N] >= link.q.shape[1] - 1:
+            link.grow_queues()
+        seq = int(link.chan[self.d, C_SEQ])
+        got = offer_of(
+            link.chan, link.q, self.d, float(now_us), NO_MSG, outage, F, u_loss, u_burst, jitter_s
+        )
+        if got == SENT:
+            self._msgs[seq] = msg
             return True
-        self._seq += 1
+        if got == IN_OUTAGE:
+            c.outage += 1
+        elif got == LOST:
+            c.lost += 1
+        elif got == BURST:
+            c.burst += 1
         return False
 
     def take(self, now_us: int) -> M | None:
         """The newest message arrived by ``now_us`` and newer than the last taken, or None."""
-        arrived = [m for m in self._queue if m[0] <= now_us]
-        if not arrived:
+        link = self.link
+        row, stale = take_of(link.chan, link.q, self.d, float(now_us))
+        self.counts.stale += stale
+        if row < 0:
             return None
-        self._queue = [m for m in self._queue if m[0] > now_us]
-        newest = max(arrived, key=lambda m: m[1])
-        fresh = newest[1] > self._last_seq
-        self.counts.stale += len(arrived) - (1 if fresh else 0)
-        if not fresh:
-            return None
-        self._last_seq = newest[1]
-        return newest[2]
+        msg = self._msgs[int(link.q[self.d, row, Q_SEQ])]
+        last = link.chan[self.d, C_LAST]
+        self._msgs = {k: m for k, m in self._msgs.items() if k > last}  # the rest never come
+        return msg
 
     def pass_through(self) -> None:
         """Count a message that gets through at once, whatever the faults (the first state)."""
         self.counts.sent += 1
-        self._last_seq = self._seq
-        self._seq += 1
+        pass_through_of(self.link.chan, self.d)
 
-    def drop_pending(self) -> int:
-        """Lose what is still on its way (an outage); returns how many."""
-        n, self._queue = len(self._queue), []
+    def dropped(self, n: int) -> None:
+        """Count the ``n`` messages an outage took from the queue as it started."""
         self.counts.outage += n
-        return n
+        self._msgs = {}
 
 
 class FaultyLink:
@@ -237,40 +258,52 @@ class FaultyLink:
     def __init__(self, inner: Link, cfg: Config) -> None:
         self.inner = inner
         f = self.faults = cfg.link
-        seeds = np.random.SeedSequence(f.seed).spawn(6)
-        rngs = tuple(np.random.default_rng(s) for s in seeds)
-        self.states: Channel[VehicleState] = Channel(f, rngs[:3])
-        self.setpoints: Channel[Command] = Channel(f, rngs[3:])
+        #: The faults' numbers, the two directions' queues and the link's state, as the
+        #: kernels of faults_core take them.
+        self.F = fault_numbers(cfg)
+        self.chan = new_channels()
+        self.q = np.zeros((2, QUEUE_ROWS, Q_MSG + len(NO_MSG)))
+        self.lk = np.zeros(LK_SIZE)
+        rngs = link_generators(cfg)
+        self.states: Channel[VehicleState] = Channel(self, 0, rngs[:3])
+        self.setpoints: Channel[Command] = Channel(self, 1, rngs[3:])
         self.watch = TriggerWatch(f.outage_at, cfg) if f.outage_s > 0.0 else None
-        self.outage_us = round(f.outage_s * 1e6)
-        self.outage_start_us: int | None = None
         self.outages = 0
         self.now_us = 0
         self.last: VehicleState | None = None
         self._events: list[EventRecord] = []
-        self._in_outage = False
         self._outage_counts = (0, 0)
         self._received = False
         self._tally_us: int | None = None
         self._tallied = self.tally_key()  # no tally until something was injected
 
+    @property
+    def outage_start_us(self) -> int | None:
+        """When the outage started (link time), None before it."""
+        return int(self.lk[L_START]) if self.lk[L_HAS_START] > 0.0 else None
+
+    def grow_queues(self) -> None:
+        """Twice the queue rows (a latency of many control periods keeps many on their way)."""
+        self.q = np.concatenate([self.q, np.zeros_like(self.q)], axis=1)
+
     # --- outages --------------------------------------------------------------------------
 
     def _outage_now(self) -> bool:
-        start = self.outage_start_us
-        on = start is not None and start <= self.now_us < start + self.outage_us
-        if on and not self._in_outage:
+        was = self.lk[L_IN_OUTAGE] > 0.0
+        pending = (int(self.chan[0, C_N]), int(self.chan[1, C_N]))
+        self.lk[L_NOW] = self.now_us
+        on = bool(outage_now_of(self.lk, self.chan, self.F))
+        if on and not was:
             self._outage_counts = (self.states.counts.outage, self.setpoints.counts.outage)
-            self.states.drop_pending()
-            self.setpoints.drop_pending()
+            self.states.dropped(pending[0])
+            self.setpoints.dropped(pending[1])
             self.outages += 1
             at = self.faults.outage_at
             self._event("WARNING", f"link fault: outage of {self.faults.outage_s:g} s at {at}")
-        elif self._in_outage and not on:
+        elif was and not on:
             n_st = self.states.counts.outage - self._outage_counts[0]
             n_sp = self.setpoints.counts.outage - self._outage_counts[1]
             self._event("INFO", f"link fault: outage over ({n_st} states, {n_sp} setpoints lost)")
-        self._in_outage = on
         return on
 
     def _event(self, level: str, text: str) -> None:
@@ -285,8 +318,8 @@ class FaultyLink:
         self._received = True
         if self._tally_us is None:
             self._tally_us = self.now_us  # the first tally after TALLY_EVERY_S
-        if self.watch is not None and self.watch.update(st) and self.outage_start_us is None:
-            self.outage_start_us = st.timestamp_us
+        if self.watch is not None and self.watch.update(st) and self.lk[L_HAS_START] == 0.0:
+            self.lk[L_HAS_START], self.lk[L_START] = 1.0, st.timestamp_us
         outage = self._outage_now()
         if self.last is None:  # the first state always gets through
             self.states.pass_through()

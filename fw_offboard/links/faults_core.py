@@ -1,19 +1,31 @@
-"""The link faults of :mod:`fw_offboard.links.faults` as kernels, for the compiled mission
-(:mod:`fw_offboard.links.embedded_batch`): one direction's loss, bursts, latency and
-jitter (:func:`offer_of`, :func:`take_of`), the outage (:func:`outage_now_of`) and its
-trigger (:func:`watch_of`), each in the order :class:`~fw_offboard.links.faults.Channel`,
-:class:`~fw_offboard.links.faults.FaultyLink` and
-:class:`~fw_offboard.links.faults.TriggerWatch` take their steps (their equality is
-``tests/test_embedded_batch.py``'s), with the numbers and generators they need.
+"""The link faults, one implementation for both hosts: one direction's loss, bursts, latency
+and jitter (:func:`offer_of`, :func:`take_of`), the outage (:func:`outage_now_of`) and its
+trigger (:func:`watch_of`), as kernels on arrays, with the numbers they read
+(:func:`fault_numbers`, :func:`watch_numbers`).
+
+Two hosts call them. :class:`~fw_offboard.links.faults.FaultyLink` (Python, around any
+link) keeps its messages by sequence number beside the queue and counts what was injected
+for the event log; the compiled mission (:mod:`fw_offboard.links.embedded_batch`) keeps
+its messages in the queue's rows. Each host makes the random draws of a message itself, in
+the documented order, from the same six generators (:func:`link_generators`): the
+compiled mission with :func:`draws_of`, FaultyLink with numpy, because numba takes a
+generator handed over from Python at about 20 us a call, more than a control period's
+budget for the rest of the link.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from fw_offboard.config import Config
+from fw_offboard.airframe import estimate_of, stall_speed_mps
+from fw_offboard.config import (
+    TRIGGER_EVENTS,
+    Config,
+    LinkFaults,
+    trigger_height_m,
+    trigger_time_s,
+)
 from fw_offboard.jit import kernel
-from fw_offboard.links.faults import TriggerWatch, faults_on
 
 # One link direction (``chan`` rows): Gilbert state, next sequence number, last taken, queued.
 C_BAD, C_SEQ, C_LAST, C_N, C_SIZE = range(5)
@@ -37,70 +49,102 @@ Q_ARRIVAL, Q_SEQ, Q_MSG = 0, 1, 2
 ) = range(11)
 # A command as the link carries it: timestamp, thrust, tau, pitch-rate setpoint, pitch setpoint.
 CMD_SIZE = 5
-# Trigger watch codes (``F`` tuple).
+# Trigger watch codes (:func:`watch_numbers`).
 WATCH_NONE, WATCH_TIME, WATCH_ROTATION, WATCH_HEIGHT = 0, 1, 2, 3
+# What became of a message offered (:func:`offer_of`): on its way, lost in an outage, lost
+# (independent), lost in a burst; or the queue had no row for it (the host's queue is short).
+SENT, IN_OUTAGE, LOST, BURST, QUEUE_FULL = 0, 1, 2, 3, -1
+
+
+def faults_on(f: LinkFaults) -> bool:
+    """Whether ``f`` injects anything."""
+    outage = f.outage_s > 0.0 and f.outage_at != ""
+    return f.loss_prob > 0 or f.burst_loss_prob > 0 or f.latency_s > 0 or f.jitter_s > 0 or outage
 
 
 @kernel
-def offer_of(chan, q, d, now, msg, outage, F, rngs):
-    """Channel.offer of ``msg`` (a tuple) at ``now``: the draws (from direction ``d``'s loss,
-    burst and jitter generators in ``rngs``), then on its way or lost."""
+def draws_of(rngs, d, F):
+    """A message's draws in direction ``d`` (from ``rngs[3 d:3 d + 3]``: loss, burst, jitter),
+    each only when its fault is on: (u_loss, u_burst, jitter s)."""
+    u_loss = rngs[3 * d].random() if F[1] > 0.0 else 1.0
+    u_burst = rngs[3 * d + 1].random() if F[2] > 0.0 else 0.0
+    jitter_s = rngs[3 * d + 2].uniform(-F[6], F[6]) if F[6] > 0.0 else 0.0
+    return u_loss, u_burst, jitter_s
+
+
+@kernel
+def offer_of(chan, q, d, now, msg, outage, F, u_loss, u_burst, jitter_s):
+    """Send ``msg`` (a tuple of floats, kept in its queue row) in direction
+    ``d`` at ``now`` with the message's draws: the Gilbert chain stepped, then on its way
+    (``SENT``) or lost (``IN_OUTAGE``, ``LOST``, ``BURST``, in that precedence);
+    ``QUEUE_FULL`` when the queue has no row left."""
     c = chan[d]
-    lost = F[1] > 0.0 and rngs[3 * d].random() < F[1]
+    lost = F[1] > 0.0 and u_loss < F[1]
     if F[2] > 0.0:
-        u = rngs[3 * d + 1].random()
-        bad = u >= F[4] if c[C_BAD] > 0.0 else u < F[3]
+        bad = u_burst >= F[4] if c[C_BAD] > 0.0 else u_burst < F[3]
         c[C_BAD] = 1.0 if bad else 0.0
     delay_s = F[5]
     if F[6] > 0.0:
-        delay_s += rngs[3 * d + 2].uniform(-F[6], F[6])
+        delay_s += jitter_s
     seq = c[C_SEQ]
-    c[C_SEQ] = seq + 1.0
     if outage or lost or c[C_BAD] > 0.0:
-        return True
+        c[C_SEQ] = seq + 1.0
+        return IN_OUTAGE if outage else LOST if lost else BURST
     n = int(c[C_N])
-    if n >= q.shape[1] - 1:  # the last row is _take's
-        return False
+    if n >= q.shape[1] - 1:  # the last row is take_of's
+        return QUEUE_FULL
+    c[C_SEQ] = seq + 1.0
     delay_us = round(delay_s * 1e6)
     q[d, n, Q_ARRIVAL] = now + (delay_us if delay_us > 0 else 0)
     q[d, n, Q_SEQ] = seq
     for k in range(len(msg)):
         q[d, n, Q_MSG + k] = msg[k]
     c[C_N] = n + 1
-    return True
+    return SENT
 
 
 @kernel
 def take_of(chan, q, d, now):
-    """Channel.take: the queue row (moved to the end) of the newest message arrived by
-    ``now`` and newer than the last taken, or -1."""
+    """The newest message of direction ``d`` arrived by ``now`` and newer than the last one
+    taken: (its queue row, moved to the end, or -1; how many arrived messages were dropped as
+    stale). What has not arrived stays queued, in order."""
     c = chan[d]
     n = int(c[C_N])
-    newest, newest_seq = -1, -1.0
+    newest, newest_seq, arrived = -1, -1.0, 0
     for r in range(n):
-        if q[d, r, Q_ARRIVAL] <= now and q[d, r, Q_SEQ] > newest_seq:
-            newest, newest_seq = r, q[d, r, Q_SEQ]
+        if q[d, r, Q_ARRIVAL] <= now:
+            arrived += 1
+            if q[d, r, Q_SEQ] > newest_seq:
+                newest, newest_seq = r, q[d, r, Q_SEQ]
     if newest < 0:
-        return -1
+        return -1, 0
     kept = q.shape[1] - 1  # the taken one's row: the last, free since the queue is shorter
     q[d, kept] = q[d, newest]
     w = 0
-    for r in range(n):  # what has not arrived stays, in order
+    for r in range(n):
         if q[d, r, Q_ARRIVAL] > now:
             if w != r:
                 q[d, w] = q[d, r]
             w += 1
     c[C_N] = w
     if newest_seq <= c[C_LAST]:
-        return -1  # stale: a newer one was taken before
+        return -1, arrived  # stale: a newer one was taken before
     c[C_LAST] = newest_seq
-    return kept
+    return kept, arrived - 1
+
+
+@kernel
+def pass_through_of(chan, d):
+    """A message of direction ``d`` that gets through at once, whatever the faults (the
+    first state): taken, and its sequence number used."""
+    chan[d, C_LAST] = chan[d, C_SEQ]
+    chan[d, C_SEQ] += 1.0
 
 
 @kernel
 def outage_now_of(lk, chan, F):
-    """FaultyLink._outage_now at the link time ``lk``'s caller gave (drops what is on its
-    way when an outage starts)."""
+    """Whether the link is in its outage at the link time ``lk[L_NOW]``; as one starts, what
+    is on its way in both directions is lost (``chan``'s queues emptied)."""
     now = lk[L_NOW]
     on = lk[L_HAS_START] > 0.0 and lk[L_START] <= now < lk[L_START] + F[7]
     if on and lk[L_IN_OUTAGE] == 0.0:
@@ -111,26 +155,65 @@ def outage_now_of(lk, chan, F):
 
 
 @kernel
-def watch_of(lk, st, F):
-    """TriggerWatch.update with the measured state ``st``: True where the trigger happens."""
+def watch_of(lk, st, code, at_us, height_m, vr_mps):
+    """The trigger watch (:func:`watch_numbers`' ``code, at_us, height_m, vr_mps``) given the
+    next measured state ``st`` (a state tuple): True at the one where the trigger happens,
+    once."""
     prev_has, prev_alt = lk[L_PREV_HAS] > 0.0, lk[L_PREV_ALT]
     lk[L_PREV_HAS], lk[L_PREV_ALT] = 1.0, st[2]
     if lk[L_T0_HAS] == 0.0:
         lk[L_T0_HAS], lk[L_T0] = 1.0, st[0]
     if lk[L_FIRED] > 0.0:
         return False
-    code = F[8]
     hit = False
     if code == WATCH_TIME:
-        hit = st[0] - lk[L_T0] >= F[9]
+        hit = st[0] - lk[L_T0] >= at_us
     elif code == WATCH_ROTATION:
-        hit = st[10] > 0.0 and st[8] >= F[11]
+        hit = st[10] > 0.0 and st[8] >= vr_mps
     elif code == WATCH_HEIGHT:
-        h = F[10]
-        hit = prev_has and prev_alt > h >= st[2] and st[4] < 0.0
+        hit = prev_has and prev_alt > height_m >= st[2] and st[4] < 0.0
     if hit:
         lk[L_FIRED] = 1.0
     return hit
+
+
+def watch_numbers(
+    trigger: str, cfg: Config, key: str = "link.outage_at"
+) -> tuple[float, float, float, float]:
+    """What :func:`watch_of` watches for: (code, time us after the first state, height m,
+    rotation speed m/s).
+
+    Events (``fw_offboard.config.TRIGGER_EVENTS``): "rotation", on the ground at an airspeed
+    >= ``reference.vr_frac`` x the law's stall speed; "short_final", "flare" and
+    "mid_flare", descending (climb rate < 0) through their height
+    (:func:`~fw_offboard.config.trigger_height_m`). A time counts from the first state; ""
+    never happens.
+
+    Parameters
+    ----------
+    trigger
+        The trigger.
+    cfg
+        For the law's stall speed and the flare height.
+    key
+        The config key, for the error message of a bad trigger.
+
+    Raises
+    ------
+    ConfigError
+        ``trigger`` is neither a time, an event nor "".
+    """
+    at_s = trigger_time_s(key, trigger)
+    vr = cfg.reference.vr_frac * stall_speed_mps(
+        estimate_of(cfg.airframe, cfg.estimate), cfg.environment
+    )
+    if at_s is not None:
+        return float(WATCH_TIME), float(round(at_s * 1e6)), 0.0, vr
+    if trigger == "rotation":
+        return float(WATCH_ROTATION), 0.0, 0.0, vr
+    if trigger in TRIGGER_EVENTS:
+        return float(WATCH_HEIGHT), 0.0, trigger_height_m(cfg, trigger), vr
+    return float(WATCH_NONE), 0.0, 0.0, vr
 
 
 def new_channels() -> np.ndarray:
@@ -141,20 +224,14 @@ def new_channels() -> np.ndarray:
 
 
 def fault_numbers(cfg: Config) -> tuple[float, ...]:
-    """The link faults' numbers for :func:`mission_kernel` (``F``)."""
+    """The link faults' numbers (``F``): on, loss, burst, P(good -> bad), P(bad -> good),
+    latency s, jitter s, outage us, then the outage's trigger (:func:`watch_numbers`)."""
     f = cfg.link
     on = faults_on(f)
     pi, r = f.burst_loss_prob, 1.0 / f.burst_length_mean
-    watch, at_us, height, vr = WATCH_NONE, 0.0, 0.0, 0.0
+    watch = (float(WATCH_NONE), 0.0, 0.0, 0.0)
     if on and f.outage_s > 0.0:
-        w = TriggerWatch(f.outage_at, cfg)
-        vr = w.vr_mps
-        if w.at_us is not None:
-            watch, at_us = WATCH_TIME, float(w.at_us)
-        elif w.event == "rotation":
-            watch = WATCH_ROTATION
-        elif w.event is not None:
-            watch, height = WATCH_HEIGHT, w.height_m[w.event]
+        watch = watch_numbers(f.outage_at, cfg)
     return (
         1.0 if on else 0.0,
         f.loss_prob,
@@ -164,15 +241,12 @@ def fault_numbers(cfg: Config) -> tuple[float, ...]:
         f.latency_s,
         f.jitter_s,
         float(round(f.outage_s * 1e6)),
-        float(watch),
-        at_us,
-        height,
-        vr,
+        *watch,
     )
 
 
 def link_generators(cfg: Config) -> tuple[np.random.Generator, ...]:
-    """FaultyLink's six generators: loss, burst and jitter of the states, then of the
+    """The link's six generators: loss, burst and jitter of the states, then of the
     setpoints."""
     seeds = np.random.SeedSequence(cfg.link.seed).spawn(6)
     return tuple(np.random.default_rng(s) for s in seeds)
