@@ -276,6 +276,19 @@ class FaultyLink:
         self._received = False
         self._tally_us: int | None = None
         self._tallied = self.tally_key()  # no tally until something was injected
+        self._warm_up()
+
+    def _warm_up(self) -> None:
+        """Load the kernels now, on scratch arrays: ``fly`` wraps a real-time link, whose
+        first control step must not be the one that loads (or compiles) them."""
+        chan, q, lk = new_channels(), np.zeros_like(self.q), np.zeros(LK_SIZE)
+        offer_of(chan, q, 0, 0.0, NO_MSG, False, self.F, 1.0, 0.0, 0.0)
+        take_of(chan, q, 0, 0.0)
+        pass_through_of(chan, 1)
+        lk[L_NOW] = float(self.now_us)
+        outage_now_of(lk, chan, self.F)
+        if self.watch is not None:
+            watch_of(lk, (0.0,) * 11, *self.watch.numbers)
 
     @property
     def outage_start_us(self) -> int | None:
