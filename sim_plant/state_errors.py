@@ -13,8 +13,9 @@ there PX4's own estimator makes the state.
 The model:
 
 - Latency: the measurement shown at time t is the truth of the newest physics step at or
-  before ``t - latency_s`` (a ring buffer of past truths in sim time; before the run has
-  that much history, its first truth).
+  before ``t - latency_s`` (a ring buffer of past truths in sim time, :func:`keep_of` and
+  :func:`delayed_row_of`, which the compiled mission keeps its truths by too; before the
+  run has that much history, its first truth).
 - Noise: additive white Gaussian noise, ``sigma x noise_scale``, on altitude, ground
   speed, airspeed, pitch, pitch rate and climb rate, drawn in that order, six numbers per
   measurement, from one ``np.random.default_rng(seed)``; none is drawn with
@@ -34,7 +35,6 @@ from __future__ import annotations
 
 import math
 import typing
-from collections import deque
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -48,6 +48,11 @@ if typing.TYPE_CHECKING:
 
 #: Below this airspeed the path-angle part of the alpha error is left out.
 MIN_PATH_AIRSPEED_MPS = 1.0
+#: Truths the latency ring starts with (it grows when the latency needs more).
+RING_ROWS = 64
+#: What :func:`keep_of` returns instead of a row: a truth of that time (or later) is kept
+#: already; the ring is full.
+KEPT_ALREADY, RING_FULL = -1, -2
 
 
 @dataclass(frozen=True, slots=True)
@@ -101,6 +106,48 @@ def noisy_of(alt, pitch, q, airspeed, alpha, climb, gs, e_h, e_gs, e_v, e_th, e_
     return alt + e_h, u, w, pitch_m, q + e_q, v, pitch_m - gamma_m, climb_m, gs_m
 
 
+@kernel
+def keep_of(ring, hc, o, t_us, latency_us):  # type: ignore[no-untyped-def]
+    """Keep a truth of time ``t_us`` in the latency ring: its row (the caller writes the
+    truth there), or :data:`KEPT_ALREADY` / :data:`RING_FULL` (nothing changed).
+
+    ``ring[:, 0]`` are the kept truths' times, ``hc[o]`` the first row kept and ``hc[o + 1]``
+    how many; rows older than the newest at or before ``t_us - latency_us`` are let go (a
+    kernel: both hosts of the sensor errors, :class:`StateErrors` and the compiled
+    mission, keep their truths by it).
+    """
+    head, count = int(hc[o]), int(hc[o + 1])
+    n = ring.shape[0]
+    if count > 0 and t_us <= ring[(head + count - 1) % n, 0]:
+        return KEPT_ALREADY
+    if count == n:
+        return RING_FULL
+    r = (head + count) % n
+    ring[r, 0] = t_us
+    count += 1
+    cut = t_us - latency_us
+    while count >= 2 and ring[(head + 1) % n, 0] <= cut:  # the newest at or before it stays
+        head = (head + 1) % n
+        count -= 1
+    hc[o], hc[o + 1] = head, count
+    return r
+
+
+@kernel
+def delayed_row_of(ring, hc, o, t_us, latency_us):  # type: ignore[no-untyped-def]
+    """The ring's row (:func:`keep_of`) of the newest truth at or before
+    ``t_us - latency_us``; the first kept when none is that old."""
+    head, count, n = int(hc[o]), int(hc[o + 1]), ring.shape[0]
+    cut = t_us - latency_us
+    best = head
+    for i in range(count):
+        r = (head + i) % n
+        if ring[r, 0] > cut:
+            break
+        best = r
+    return best
+
+
 class StateErrors:
     """Noise and latency of the measured state, seeded (see the module notes).
 
@@ -128,7 +175,10 @@ class StateErrors:
             ]
         ) * max(k, 0.0)
         self._rng = np.random.default_rng(sensors.seed)
-        self._buf: deque[Measurement] = deque()
+        # the latency ring (keep_of): times, first row and count; the truths by row
+        self._ring = np.zeros((RING_ROWS, 1))
+        self._hc = np.zeros(2)
+        self._truths: list[Measurement | None] = [None] * RING_ROWS
         #: Whether noise is added (``noise_scale > 0`` and some sigma > 0).
         self.noisy = bool(np.any(self.sigmas > 0.0))
         #: Whether the model changes anything (noise or latency on).
@@ -136,25 +186,34 @@ class StateErrors:
 
     def push(self, time_us: int, state: PlantState, forces: Forces) -> None:
         """Take the truth at ``time_us`` (a time already taken, or the model off: ignored)."""
-        buf = self._buf
-        if (buf and time_us <= buf[-1].time_us) or not self.active:
+        if not self.active:
             return
-        buf.append(Measurement(time_us, state, forces))
-        cut = time_us - self.latency_us
-        while len(buf) >= 2 and buf[1].time_us <= cut:  # keep the newest at or before the cut
-            buf.popleft()
+        t, lat = float(time_us), float(self.latency_us)
+        r = keep_of(self._ring, self._hc, 0, t, lat)
+        if r == RING_FULL:
+            self._grow()
+            r = keep_of(self._ring, self._hc, 0, t, lat)
+        if r >= 0:
+            self._truths[r] = Measurement(time_us, state, forces)
 
     def delayed(self, time_us: int) -> Measurement:
         """The truth of the newest step at or before ``time_us - latency`` (noise-free)."""
-        if not self._buf:
+        if self._hc[1] == 0.0:
             raise ValueError("no truth pushed yet")
-        cut = time_us - self.latency_us
-        best = self._buf[0]
-        for m in self._buf:
-            if m.time_us > cut:
-                break
-            best = m
-        return best
+        r = delayed_row_of(self._ring, self._hc, 0, float(time_us), float(self.latency_us))
+        m = self._truths[r]
+        assert m is not None  # a kept row
+        return m
+
+    def _grow(self) -> None:
+        """Twice the ring's rows, the kept truths first, in order."""
+        head, count = int(self._hc[0]), int(self._hc[1])
+        n = self._ring.shape[0]
+        order = [(head + i) % n for i in range(count)]
+        ring = np.zeros((2 * n, 1))
+        ring[:count, 0] = self._ring[order, 0]
+        self._truths = [self._truths[r] for r in order] + [None] * (2 * n - count)
+        self._ring, self._hc[0] = ring, 0.0
 
     def sample(self, time_us: int) -> Measurement:
         """What is measured at ``time_us``: the delayed truth with fresh noise on it."""

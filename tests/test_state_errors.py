@@ -7,7 +7,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from fw_offboard.config import Sensors, load_config
+from fw_offboard.config import Config, Sensors, load_config
 from fw_offboard.links.embedded import EmbeddedLink
 from fw_offboard.state import Command
 from sim_plant.dynamics import PlantInputs, forces
@@ -131,6 +131,31 @@ def test_latency_is_the_truth_of_latency_ago_to_the_physics_step(latency_s):
             ref.step(PlantInputs(cmd.thrust_n, cmd.pitch_accel_radps2))
             truth[ref.time_us] = ref.state
     assert link.plant.state == ref.state  # stepping one step at a time is the same flight
+
+
+def test_a_latency_longer_than_the_ring_grows_it_and_keeps_the_order():
+    # 0.3 s of latency: on 20 ms truths it keeps ~16 and wraps the ring around; then on ~1 ms
+    # truths it keeps ~300, past the ring's first RING_ROWS (64), so it grows while wrapped.
+    # A time already kept is ignored.
+    from sim_plant.state_errors import RING_ROWS
+
+    cfg = Config()
+    rest = Plant(cfg.airframe, cfg.environment, 0.001).state
+    f = forces(rest, PlantInputs(), cfg.airframe, cfg.environment)
+    errors = StateErrors(Sensors(latency_s=0.3))
+    rng = np.random.default_rng(3)
+    pushed: list[tuple[int, float]] = []
+    t = 0
+    for k in range(2000):
+        t += 20_000 if k < 200 else int(rng.integers(500, 1500))  # irregular steps
+        errors.push(t, replace(rest, x_m=float(k)), f)
+        errors.push(t, replace(rest, x_m=-1.0), f)  # the same time again
+        pushed.append((t, float(k)))
+        old = [p for p in pushed if p[0] <= t - 300_000]
+        want = old[-1] if old else pushed[0]  # the newest that old, else the first
+        got = errors.delayed(t)
+        assert (got.time_us, got.state.x_m) == want
+    assert errors._ring.shape[0] > RING_ROWS
 
 
 def _shell_telemetry(cfg, steps: int):

@@ -19,7 +19,7 @@ from fw_offboard.jit import kernel
 from fw_offboard.links.embedded import kept_tau_of
 from sim_plant.dynamics_core import advance_kernel, forces_kernel
 from sim_plant.observe import initial_plant_state
-from sim_plant.state_errors import StateErrors, noisy_of
+from sim_plant.state_errors import RING_FULL, StateErrors, delayed_row_of, keep_of, noisy_of
 from sim_plant.wind import NO_NORMALS, WS_SIZE, wind_numbers, wind_of, wind_start
 
 # The run's own figures (``run_acc``); the summary's are SummaryBuilder's (``acc``).
@@ -36,7 +36,9 @@ H_WIND = H_F + 9  # the wind's state: WS_SIZE numbers
 # the measurement's latency buffer: its first row kept, rows kept
 H_M_HEAD, H_M_COUNT = H_WIND + WS_SIZE, H_WIND + WS_SIZE + 1
 H_SIZE = H_WIND + WS_SIZE + 2
-# A truth kept for the sensor latency (a row of ``delayed``): time, the state, the forces.
+# A truth kept for the sensor latency (a row of ``delayed``, the ring of
+# ``sim_plant.state_errors.keep_of``, which reads the time in column 0): time, the state,
+# the forces.
 D_T, D_STATE, D_F, D_SIZE = 0, 1, 8, 17
 
 
@@ -92,26 +94,16 @@ def plant_step_of(pl, thrust, tau, with_forces, P, T, W, rng, contacts, run_acc)
 
 @kernel
 def push_of(pl, delayed, latency_us):
-    """StateErrors.push of the truth now (a time already kept is ignored)."""
-    head, count = int(pl[H_M_HEAD]), int(pl[H_M_COUNT])
-    n = delayed.shape[0]
-    t = pl[H_T_US]
-    if count > 0 and t <= delayed[(head + count - 1) % n, D_T]:
-        return True
-    if count == n:
+    """StateErrors.push of the truth now (a time already kept is ignored); False when the
+    latency ring is full."""
+    r = keep_of(delayed, pl, H_M_HEAD, pl[H_T_US], latency_us)
+    if r == RING_FULL:
         return False
-    r = (head + count) % n
-    delayed[r, D_T] = t
-    for k in range(7):
-        delayed[r, D_STATE + k] = pl[k]
-    for k in range(9):
-        delayed[r, D_F + k] = pl[H_F + k]
-    count += 1
-    cut = t - latency_us
-    while count >= 2 and delayed[(head + 1) % n, D_T] <= cut:  # the newest at or before it
-        head = (head + 1) % n
-        count -= 1
-    pl[H_M_HEAD], pl[H_M_COUNT] = head, count
+    if r >= 0:
+        for k in range(7):
+            delayed[r, D_STATE + k] = pl[k]
+        for k in range(9):
+            delayed[r, D_F + k] = pl[H_F + k]
     return True
 
 
@@ -137,14 +129,7 @@ def measure_of(pl, S, delayed, rng):
             pl[H_GROUND],
         )
     ok = push_of(pl, delayed, latency_us)
-    head, count, n = int(pl[H_M_HEAD]), int(pl[H_M_COUNT]), delayed.shape[0]
-    cut = now - latency_us
-    best = head
-    for i in range(count):
-        r = (head + i) % n
-        if delayed[r, D_T] > cut:
-            break
-        best = r
+    best = delayed_row_of(delayed, pl, H_M_HEAD, now, latency_us)
     x, alt, u = delayed[best, 1], delayed[best, 2], delayed[best, 3]
     pitch, q, ground = delayed[best, 5], delayed[best, 6], delayed[best, 7]
     airspeed, alpha = delayed[best, D_F], delayed[best, D_F + 1]
