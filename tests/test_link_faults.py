@@ -165,6 +165,27 @@ def test_latency_with_jitter_states_and_setpoints():
     assert link.states.counts.lost == link.setpoints.counts.lost == 0
 
 
+def test_a_latency_of_many_periods_grows_the_queues_and_delivers_in_order():
+    # 1 s at 50 Hz keeps ~50 messages on their way, past the queues' first QUEUE_ROWS (16)
+    from fw_offboard.links.faults import QUEUE_ROWS
+    from fw_offboard.links.faults_core import C_N
+
+    link, inner = _faulty("link.latency_s=1.0", "link.jitter_s=0.01", "link.seed=6")
+    seen = _fly(link, 400)
+    assert link.q.shape[1] > QUEUE_ROWS
+    now = [k * PERIOD_US for k in range(400)]
+    ages = [t - st.timestamp_us for t, st in zip(now, seen, strict=True)][60:]
+    assert min(ages) >= 990_000 and max(ages) <= 1_010_000 + PERIOD_US
+    ts = [st.timestamp_us for st in seen]
+    assert all(b >= a for a, b in itertools.pairwise(ts))
+    # every state offered is taken once, dropped as stale, or still on its way
+    c = link.states.counts
+    on_its_way = int(link.chan[0, C_N])
+    assert c.lost == c.burst == c.outage == 0 and c.stale > 0
+    assert (len(set(ts)) - 1) + c.stale + on_its_way == c.sent - 1  # the first passes through
+    assert on_its_way >= 45  # a second's worth, in the grown queue
+
+
 def test_latency_delivery_is_exact_without_jitter():
     link, inner = _faulty("link.latency_s=0.05")
     seen = _fly(link, 200)
