@@ -208,8 +208,9 @@ class WindField:
         self._turbulent = self.numbers[2] > 0.0
         self._z: list[tuple[float, ...]] = []  # standard normals drawn ahead, in blocks
         self._z_next = 0
-        # load the kernel now, on a scratch state: fw-sim's first physics step is real time
-        wind_of(self.state.copy(), 0, 0.0, 0.0, True, 0.0, 0.001, self.numbers, NO_NORMALS)
+        if not self.calm:  # a calm plant has no wind field and never samples it
+            # load the kernel now, on a scratch state: fw-sim's first physics step is real time
+            wind_of(self.state.copy(), 0, 0.0, 0.0, True, 0.0, 0.001, self.numbers, NO_NORMALS)
 
     @property
     def calm(self) -> bool:
