@@ -84,3 +84,14 @@ def test_the_compiled_mission_starts_an_outage_at_a_time_and_noise_without_laten
     cfg = replace(cfg, link=replace(cfg.link, outage_at="31.5", outage_s=1.0))
     cfg = replace(cfg, sensors=replace(cfg.sensors, noise_scale=1.0, latency_s=0.0))
     _same(cfg)
+
+
+def test_the_compiled_mission_is_the_single_flight_with_latencies_of_many_steps():
+    # a link latency of 25 control periods and a sensor latency of 100 physics steps (5 ms):
+    # FaultyLink's queues and StateErrors' ring grow past their first rows, the compiled
+    # mission's arrays do not need to
+    cfg = _cfg("link-latency-50ms", 0)
+    cfg = replace(cfg, link=replace(cfg.link, latency_s=0.5, loss_prob=0.1))
+    cfg = replace(cfg, sensors=replace(cfg.sensors, latency_s=0.5))
+    cfg = replace(cfg, sim=replace(cfg.sim, physics_dt_s=0.005))
+    _same(cfg)
