@@ -320,19 +320,21 @@ def tables(cfg: Config, af: Airframe, env: Environment) -> Tables:
 
 
 def state_tuple(st: VehicleState) -> tuple[float, ...]:
-    """A measured state as the step takes it: (t_us, x, alt, ground speed, climb rate, u,
-    pitch, q, airspeed, alpha, on_ground as 0/1)."""
+    """A measured state as the kernels take it (the controller's step, the link faults'
+    trigger watch): (t_us, x, alt, ground speed, climb rate, u, pitch, q, airspeed, alpha,
+    on_ground as 0/1), every one a float, so a source that gives an int does not make a
+    real-time loop compile the kernels again for it."""
     return (
         float(st.timestamp_us),
-        st.x_m,
-        st.alt_m,
-        st.ground_speed_mps,
-        st.climb_rate_mps,
-        st.u_mps,
-        st.pitch_rad,
-        st.q_radps,
-        st.airspeed_mps,
-        st.alpha_rad,
+        float(st.x_m),
+        float(st.alt_m),
+        float(st.ground_speed_mps),
+        float(st.climb_rate_mps),
+        float(st.u_mps),
+        float(st.pitch_rad),
+        float(st.q_radps),
+        float(st.airspeed_mps),
+        float(st.alpha_rad),
         1.0 if st.on_ground else 0.0,
     )
 

@@ -314,14 +314,3 @@ class Dryden:
         )
         out = self._out
         return out[:, 0].copy(), out[:, 1].copy(), out[:, 2].copy()
-
-    def step_one(
-        self, alt_m: np.ndarray, airspeed_mps: np.ndarray, dt_s: float, z: np.ndarray
-    ) -> tuple[float, float, float]:
-        """:meth:`step` for a batch of one, with ``alt_m``, ``airspeed_mps`` (1,) and ``z``
-        (1, 4) float arrays given as they are; (u_g, w_g, q_g) as floats."""
-        out = self._out
-        dryden_step(
-            self.x_u, self.x_w, alt_m, airspeed_mps, dt_s, z, self.w20_mps, self.span_m, out
-        )
-        return float(out[0, 0]), float(out[0, 1]), float(out[0, 2])

@@ -45,6 +45,11 @@ WS_TB_U, WS_TB_W0, WS_TB_W1, WS_TB_W2, WS_TB_W20 = range(4, 9)
 WS_SIZE = 9
 #: Gust start events (in the wind's numbers): none or a time, rotation speed, a height crossed.
 GUST_NONE, GUST_ROTATION, GUST_HEIGHT = 0, 1, 2
+# The wind's numbers (``W``, :func:`wind_numbers`): the headwind at 20 ft, log profile on,
+# turbulence on, span, gust on, the gust's start event (``GUST_*``), its height, the
+# rotation speed, the gust's length, hold shape, vertical and horizontal amplitudes.
+W_HEAD, W_LOG, W_TURB, W_SPAN, W_GUST, W_EVENT, W_EVENT_ALT, W_VR = range(8)
+W_GUST_S, W_HOLD, W_GUST_UP, W_GUST_HEAD, W_SIZE = range(8, 13)
 #: Four standard normals for a step without turbulence (not read).
 NO_NORMALS = (0.0, 0.0, 0.0, 0.0)
 
@@ -81,9 +86,7 @@ def gust_value_of(t_since_s: float, length_s: float, hold: bool) -> float:
 
 
 def wind_numbers(cfg: Config, airframe: Airframe) -> tuple[float, ...]:
-    """The wind's numbers for :func:`wind_of` (``W``): the headwind at 20 ft, log profile,
-    turbulence, span, gust on, (unused), the gust's event code, its height, the rotation
-    speed, the gust's length, hold shape, vertical and horizontal amplitudes.
+    """The wind's numbers for :func:`wind_of` (``W``, in the order of the ``W_*`` indices).
 
     Parameters
     ----------
@@ -102,7 +105,6 @@ def wind_numbers(cfg: Config, airframe: Airframe) -> tuple[float, ...]:
         1.0 if env.turbulence == "dryden" and env.w20_mps > 0.0 else 0.0,
         airframe.span_m,
         1.0 if env.gust_vertical_mps != 0.0 or env.gust_horizontal_mps != 0.0 else 0.0,
-        0.0,
         float(code),
         trigger_height_m(cfg, event),
         cfg.reference.vr_frac * stall_speed_mps(airframe, env),
@@ -149,10 +151,10 @@ def wind_of(st, o, t_s, alt, on_ground, airspeed, dt_s, W, z):  # type: ignore[n
     order: the mean profile, the turbulence (advanced by ``dt_s`` with the four standard
     normals ``z``), the gust (armed by its event). ``st[o:o + WS_SIZE]`` is the wind's
     state, updated; ``W`` the wind's numbers (:func:`wind_numbers`)."""
-    head = mean_headwind_of(W[0], W[1] > 0.0, alt)
+    head = mean_headwind_of(W[W_HEAD], W[W_LOG] > 0.0, alt)
     up = 0.0
     q_g = 0.0
-    if W[2] > 0.0:
+    if W[W_TURB] > 0.0:
         x_u, x0, x1, x2, u_g, w_g, q_g = dryden_advance(
             st[o + WS_TB_U],
             st[o + WS_TB_W0],
@@ -166,24 +168,28 @@ def wind_of(st, o, t_s, alt, on_ground, airspeed, dt_s, W, z):  # type: ignore[n
             z[2],
             z[3],
             st[o + WS_TB_W20],
-            W[3],
+            W[W_SPAN],
         )
         st[o + WS_TB_U], st[o + WS_TB_W0], st[o + WS_TB_W1], st[o + WS_TB_W2] = x_u, x0, x1, x2
         head -= u_g  # u_g: air moving along +x (body x ~ horizontal here), i.e. a tailwind
         up -= w_g
-    if W[4] > 0.0:
-        if st[o + WS_G_ON] == 0.0 and W[6] != GUST_NONE:
-            if W[6] == GUST_ROTATION:
-                hit = on_ground and airspeed >= W[8]
+    if W[W_GUST] > 0.0:
+        if st[o + WS_G_ON] == 0.0 and W[W_EVENT] != GUST_NONE:
+            if W[W_EVENT] == GUST_ROTATION:
+                hit = on_ground and airspeed >= W[W_VR]
             else:
                 prev_alt = st[o + WS_G_ALT]
-                hit = st[o + WS_G_HAS_ALT] > 0.0 and prev_alt > W[7] >= alt and not on_ground
+                hit = (
+                    st[o + WS_G_HAS_ALT] > 0.0
+                    and prev_alt > W[W_EVENT_ALT] >= alt
+                    and not on_ground
+                )
             if hit:
                 st[o + WS_G_ON], st[o + WS_G_T0] = 1.0, t_s
         if st[o + WS_G_ON] > 0.0:
-            g = gust_value_of(t_s - st[o + WS_G_T0], W[9], W[10] > 0.0)
-            head += g * W[12]
-            up += g * W[11]
+            g = gust_value_of(t_s - st[o + WS_G_T0], W[W_GUST_S], W[W_HOLD] > 0.0)
+            head += g * W[W_GUST_HEAD]
+            up += g * W[W_GUST_UP]
     st[o + WS_G_HAS_ALT], st[o + WS_G_ALT] = 1.0, alt
     return head, up, q_g
 
@@ -205,7 +211,7 @@ class WindField:
         self.numbers = wind_numbers(cfg, airframe)
         self.rng = np.random.default_rng(cfg.environment.seed)
         self.state = wind_start(cfg, airframe, self.rng)
-        self._turbulent = self.numbers[2] > 0.0
+        self._turbulent = self.numbers[W_TURB] > 0.0
         self._z: list[tuple[float, ...]] = []  # standard normals drawn ahead, in blocks
         self._z_next = 0
         if not self.calm:  # a calm plant has no wind field and never samples it
@@ -216,7 +222,7 @@ class WindField:
     def calm(self) -> bool:
         """True when the wind is a constant headwind (no turbulence and no gust)."""
         W = self.numbers
-        return W[1] == 0.0 and W[2] == 0.0 and W[4] == 0.0
+        return W[W_LOG] == 0.0 and W[W_TURB] == 0.0 and W[W_GUST] == 0.0
 
     def sample(
         self, t_s: float, alt_m: float, on_ground: bool, airspeed_mps: float, dt_s: float

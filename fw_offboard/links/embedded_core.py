@@ -20,7 +20,7 @@ from fw_offboard.links.embedded import kept_tau_of
 from sim_plant.dynamics_core import advance_kernel, forces_kernel
 from sim_plant.observe import initial_plant_state
 from sim_plant.state_errors import RING_FULL, StateErrors, delayed_row_of, keep_of, noisy_of
-from sim_plant.wind import NO_NORMALS, WS_SIZE, wind_numbers, wind_of, wind_start
+from sim_plant.wind import NO_NORMALS, W_TURB, WS_SIZE, wind_numbers, wind_of, wind_start
 
 # The run's own figures (``run_acc``); the summary's are SummaryBuilder's (``acc``).
 RA_PLAN_HAS, RA_PLAN_FIRST, RA_PLAN_LAST, RA_STEPS, RA_N_CONTACTS, RA_SIZE = range(6)
@@ -35,7 +35,7 @@ H_F = 13  # 9 forces: airspeed, alpha, lift, drag, R, friction, tau, climb rate,
 H_WIND = H_F + 9  # the wind's state: WS_SIZE numbers
 # the measurement's latency buffer: its first row kept, rows kept
 H_M_HEAD, H_M_COUNT = H_WIND + WS_SIZE, H_WIND + WS_SIZE + 1
-H_SIZE = H_WIND + WS_SIZE + 2
+H_SIZE = H_M_COUNT + 1
 # A truth kept for the sensor latency (a row of ``delayed``, the ring of
 # ``sim_plant.state_errors.keep_of``, which reads the time in column 0): time, the state,
 # the forces.
@@ -68,7 +68,7 @@ def plant_step_of(pl, thrust, tau, with_forces, P, T, W, rng, contacts, run_acc)
     t0 = pl[H_T_US]
     pl[H_IN_T], pl[H_IN_TAU] = thrust, tau
     z = NO_NORMALS
-    if W[2] > 0.0:
+    if W[W_TURB] > 0.0:
         z0 = rng.standard_normal()
         z1 = rng.standard_normal()
         z2 = rng.standard_normal()
@@ -100,7 +100,7 @@ def push_of(pl, delayed, latency_us):
     if r == RING_FULL:
         return False
     if r >= 0:
-        for k in range(7):
+        for k in range(7):  # the state, in the host's order (H_X ... H_GROUND)
             delayed[r, D_STATE + k] = pl[k]
         for k in range(9):
             delayed[r, D_F + k] = pl[H_F + k]
@@ -129,11 +129,13 @@ def measure_of(pl, S, delayed, rng):
             pl[H_GROUND],
         )
     ok = push_of(pl, delayed, latency_us)
-    best = delayed_row_of(delayed, pl, H_M_HEAD, now, latency_us)
-    x, alt, u = delayed[best, 1], delayed[best, 2], delayed[best, 3]
-    pitch, q, ground = delayed[best, 5], delayed[best, 6], delayed[best, 7]
-    airspeed, alpha = delayed[best, D_F], delayed[best, D_F + 1]
-    climb, gs = delayed[best, D_F + 7], delayed[best, D_F + 8]
+    b = delayed_row_of(delayed, pl, H_M_HEAD, now, latency_us)  # read in place: a row view
+    # would cost numba a reference count
+    x, alt, u = delayed[b, D_STATE + H_X], delayed[b, D_STATE + H_ALT], delayed[b, D_STATE + H_U]
+    pitch, q = delayed[b, D_STATE + H_PITCH], delayed[b, D_STATE + H_Q]
+    ground = delayed[b, D_STATE + H_GROUND]
+    airspeed, alpha = delayed[b, D_F], delayed[b, D_F + 1]
+    climb, gs = delayed[b, D_F + 7], delayed[b, D_F + 8]
     if noisy:  # StateErrors.noise: six normals, in the documented order
         e_h = rng.standard_normal() * S[3]
         e_gs = rng.standard_normal() * S[4]

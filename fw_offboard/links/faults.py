@@ -50,6 +50,7 @@ from typing import Generic, Protocol, TypeVar, runtime_checkable
 import numpy as np
 
 from fw_offboard.config import Config
+from fw_offboard.controller_tables import state_tuple
 from fw_offboard.links import Link
 from fw_offboard.links.faults_core import (
     BURST,
@@ -91,7 +92,7 @@ NO_MSG = (0.0,)
 
 M = TypeVar("M")
 
-__all__ = ["Counts", "FaultyLink", "TriggerWatch", "faults_on", "state_tuple", "with_faults"]
+__all__ = ["Counts", "FaultyLink", "TriggerWatch", "faults_on", "with_faults"]
 
 
 @runtime_checkable
@@ -104,24 +105,6 @@ class HoldingLink(Protocol):
 def with_faults(link: Link, cfg: Config) -> Link:
     """``link`` behind ``cfg.link``'s faults, or ``link`` itself when there are none."""
     return FaultyLink(link, cfg) if faults_on(cfg.link) else link
-
-
-def state_tuple(st: VehicleState) -> tuple[float, ...]:
-    """A measured state as the kernels take it: time us, x, altitude, ground speed, climb
-    rate, u, pitch, q, airspeed, alpha, on the ground (1 or 0)."""
-    return (
-        float(st.timestamp_us),
-        float(st.x_m),
-        float(st.alt_m),
-        float(st.ground_speed_mps),
-        float(st.climb_rate_mps),
-        float(st.u_mps),
-        float(st.pitch_rad),
-        float(st.q_radps),
-        float(st.airspeed_mps),
-        float(st.alpha_rad),
-        1.0 if st.on_ground else 0.0,
-    )
 
 
 class TriggerWatch:

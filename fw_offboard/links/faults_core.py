@@ -25,6 +25,7 @@ from fw_offboard.config import (
     trigger_height_m,
     trigger_time_s,
 )
+from fw_offboard.controller_tables import ST_ALT, ST_AS, ST_CLIMB, ST_GROUND, ST_T
 from fw_offboard.jit import kernel
 
 # One link direction (``chan`` rows): Gilbert state, next sequence number, last taken, queued.
@@ -157,21 +158,22 @@ def outage_now_of(lk, chan, F):
 @kernel
 def watch_of(lk, st, code, at_us, height_m, vr_mps):
     """The trigger watch (:func:`watch_numbers`' ``code, at_us, height_m, vr_mps``) given the
-    next measured state ``st`` (a state tuple): True at the one where the trigger happens,
+    next measured state ``st`` (a
+    :func:`~fw_offboard.controller_tables.state_tuple`): True at the one where the trigger happens,
     once."""
     prev_has, prev_alt = lk[L_PREV_HAS] > 0.0, lk[L_PREV_ALT]
-    lk[L_PREV_HAS], lk[L_PREV_ALT] = 1.0, st[2]
+    lk[L_PREV_HAS], lk[L_PREV_ALT] = 1.0, st[ST_ALT]
     if lk[L_T0_HAS] == 0.0:
-        lk[L_T0_HAS], lk[L_T0] = 1.0, st[0]
+        lk[L_T0_HAS], lk[L_T0] = 1.0, st[ST_T]
     if lk[L_FIRED] > 0.0:
         return False
     hit = False
     if code == WATCH_TIME:
-        hit = st[0] - lk[L_T0] >= at_us
+        hit = st[ST_T] - lk[L_T0] >= at_us
     elif code == WATCH_ROTATION:
-        hit = st[10] > 0.0 and st[8] >= vr_mps
+        hit = st[ST_GROUND] > 0.0 and st[ST_AS] >= vr_mps
     elif code == WATCH_HEIGHT:
-        hit = prev_has and prev_alt > height_m >= st[2] and st[4] < 0.0
+        hit = prev_has and prev_alt > height_m >= st[ST_ALT] and st[ST_CLIMB] < 0.0
     if hit:
         lk[L_FIRED] = 1.0
     return hit
