@@ -13,8 +13,10 @@ stationary distribution. The frozen-field assumption needs airspeed: below
 The step is one compiled kernel of scalars (:func:`dryden_advance`), and
 :func:`dryden_step` loops it over aircraft, each with its own discretisation, so an
 aircraft's gusts do not depend on the others in its batch. The 3x3 matrices are kept as
-scalars (lower triangles): the step allocates nothing, and a compiled mission pays about
-0.3 us for it where the 6x6 Van Loan exponential cost 4.5 us.
+scalars (lower triangles) and the step is in closed form (the transition's entries, and the
+noise covariance that keeps the stationary one stationary): it allocates nothing and costs
+about 0.1 us, where the Taylor series of the transition and covariance cost 0.36 us and the
+6x6 Van Loan exponential 4.5 us.
 """
 
 from __future__ import annotations
@@ -36,30 +38,53 @@ _SQRT3 = math.sqrt(3.0)
 
 @kernel
 def _times(alt_m: float, airspeed_mps: float, span_m: float) -> tuple[float, float, float, float]:
-    """(T_u, T_w, T_q, k) of the filters at a height and airspeed; k = 0.177 + 0.000823 h."""
+    """(T_u, T_w, T_q, k^0.4) of the filters at a height and airspeed, k = 0.177 + 0.000823 h
+    (sigma_u = sigma_w / k^0.4); one power serves both of k's (k^1.2 = k k^0.2)."""
     v = max(airspeed_mps, MIN_TURBULENCE_AIRSPEED_MPS)
     h = min(max(alt_m / FT_M, H_TURB_MIN_FT), H_TURB_MAX_FT)
     k = 0.177 + 0.000823 * h
-    return h / k**1.2 * FT_M / v, h * FT_M / v, 4.0 * span_m / (math.pi * v), k
+    k02 = k**0.2
+    return h / (k * k02) * FT_M / v, h * FT_M / v, 4.0 * span_m / (math.pi * v), k02 * k02
+
+
+#: 1 / (k + 2)! for k = 0..15: the series of :func:`_phi12` (its term k = 16 is under 1e-19
+#: for |z| < 0.5).
+_PHI2_SERIES = tuple(1.0 / math.factorial(k + 2) for k in range(16))
 
 
 @kernel
-def _w_system(t_w: float, t_q: float) -> np.ndarray:
-    """A of the unit-variance w/q filter (its B is ``[sqrt(1 / T_w), 0, 0]``).
+def _phi12(z: float) -> tuple[float, float]:
+    """``(e^z - 1) / z`` and ``(e^z - 1 - z) / z^2``, accurate at every z (their series near
+    0, where the quotients cancel; ``phi1 = 1 + z phi2`` exactly)."""
+    if abs(z) < 0.5:
+        p2 = _PHI2_SERIES[15]
+        for k in range(14, -1, -1):
+            p2 = p2 * z + _PHI2_SERIES[k]
+        return 1.0 + z * p2, p2
+    p1 = math.expm1(z) / z
+    return p1, (p1 - 1.0) / z
 
-    x1, x2 are the (1 + T s)^-2 chain: w_n = sqrt(3) x1 + (1 - sqrt(3)) x2 realises
-    (1 + sqrt(3) T s) / (1 + T s)^2 driven by white noise of intensity 1 / T (unit
-    stationary variance); x3 = w_n / (1 + Tq s) is the q_g filter's lag.
+
+@kernel
+def _stationary_of(
+    a: float, c: float, b0: float
+) -> tuple[float, float, float, float, float, float]:
+    """The w/q filter's stationary covariance P (A P + P A' + B B' = 0, B = [b0, 0, 0]) as
+    its lower triangle ``(p00, p10, p11, p20, p21, p22)``; ``a = 1 / T_w``, ``c = 1 / T_q``.
+
+    A is lower triangular (module notes), so the Lyapunov equation solves entry by entry:
+    p00 = b0^2 / 2a, p10 = p11 = p00 / 2, p20 = c (sqrt(3) p00 + (1 - sqrt(3)) p10) / (a + c),
+    p21 = (c p11 + a p20) / (a + c) (as sqrt(3) p10 + (1 - sqrt(3)) p11 = p11), and
+    p22 = sqrt(3) p20 + (1 - sqrt(3)) p21. With b0^2 = a, w_n = sqrt(3) x1 + (1 - sqrt(3)) x2
+    has unit variance.
     """
-    a, c = 1.0 / t_w, 1.0 / t_q
-    A = np.zeros((3, 3))
-    A[0, 0] = -a
-    A[1, 0] = a
-    A[1, 1] = -a
-    A[2, 0] = _SQRT3 * c
-    A[2, 1] = (1.0 - _SQRT3) * c
-    A[2, 2] = -c
-    return A
+    p00 = b0 * b0 / (2.0 * a)
+    p10 = 0.5 * p00
+    p11 = p10
+    p20 = c * (_SQRT3 * p00 + (1.0 - _SQRT3) * p10) / (a + c)
+    p21 = (c * p11 + a * p20) / (a + c)
+    p22 = _SQRT3 * p20 + (1.0 - _SQRT3) * p21
+    return p00, p10, p11, p20, p21, p22
 
 
 @kernel
@@ -69,86 +94,44 @@ def _discretise(
     tuple[float, float, float, float, float, float],
     tuple[float, float, float, float, float, float],
 ]:
-    """Exact transition and noise covariance of the w/q filter (:func:`_w_system`) over
-    ``dt_s``: ``phi = e^(A dt)`` and ``q = int_0^dt e^(A s) B B' e^(A' s) ds``, B = [b0, 0, 0].
+    """Exact transition and noise covariance of the w/q filter over ``dt_s``:
+    ``phi = e^(A dt)`` and ``q = int_0^dt e^(A s) B B' e^(A' s) ds``, B = [b0, 0, 0], with
 
-    ``a = 1 / T_w``, ``c = 1 / T_q``. Both come back as their lower triangles
-    ``(x00, x10, x11, x20, x21, x22)`` (``phi`` is lower triangular, ``q`` symmetric).
-    They are the Taylor series over ``h = dt / 2^s`` (``|A h| <= 1/4``),
-    ``phi(h) = sum (A h)^k / k!`` and ``q(h) = sum h^(k+1) / (k+1)! M_k`` with
-    ``M_0 = B B'``, ``M_k = A M_(k-1) + M_(k-1) A'`` (the derivatives of
-    ``e^(A s) B B' e^(A' s)`` at 0), summed until a term's bound ``(2 |A| h)^k / (k+1)!``
-    falls below 1e-18, then doubled ``s`` times: ``q(2h) = q(h) + phi(h) q(h) phi(h)'``,
-    ``phi(2h) = phi(h)^2``. That is Van Loan's result without his 6x6 exponential (the same
-    numbers to rounding), in scalars, and ``q`` stays a sum of positive-definite terms
-    (no ``P - phi P phi'`` cancellation).
+        A = [[-a, 0, 0], [a, -a, 0], [sqrt(3) c, (1 - sqrt(3)) c, -c]]
+
+    (x1, x2 the (1 + T_w s)^-2 chain, x3 the q_g filter's lag; ``a = 1 / T_w``,
+    ``c = 1 / T_q``). Both come back as their lower triangles ``(x00, x10, x11, x20, x21,
+    x22)`` (``phi`` is lower triangular, ``q`` symmetric).
+
+    ``phi`` in closed form: with E = e^(-a h), F = e^(-c h), z = (c - a) h,
+    phi00 = phi11 = E, phi10 = a h E, phi22 = F, phi21 = (1 - sqrt(3)) c h F phi1(z) and
+    phi20 = c h F (sqrt(3) phi1(z) + (1 - sqrt(3)) a h (phi1(z) - phi2(z))), where
+    phi1(z) = (e^z - 1) / z and phi2(z) = (e^z - 1 - z) / z^2 (:func:`_phi12`, exact through
+    the double pole c = a, which the flight crosses at h = 4 b / pi). ``q = P - phi P phi'``
+    with P the stationary covariance (:func:`_stationary_of`): the covariance a step adds is
+    what keeps P stationary.
     """
-    # A = [[a00, 0, 0], [a10, a11, 0], [a20, a21, a22]]
-    a00, a10, a11 = -a, a, -a
-    a20, a21, a22 = _SQRT3 * c, (1.0 - _SQRT3) * c, -c
-    norm = max(a, 2.0 * a, abs(a20) + abs(a21) + c, a + a + abs(a20), a + abs(a21), c) * dt_s
-    s = max(0, math.ceil(math.log2(norm / 0.25))) if norm > 0.25 else 0
-    h = dt_s / 2.0**s
-    ratio = 2.0 * norm / 2.0**s  # 2 |A| h
-    # phi(h): the running term t = (A h)^k / k! and the sum f, lower triangles
-    t00, t10, t11, t20, t21, t22 = 1.0, 0.0, 1.0, 0.0, 0.0, 1.0
-    f00, f10, f11, f20, f21, f22 = 1.0, 0.0, 1.0, 0.0, 0.0, 1.0
-    # q(h): M_k (symmetric) and the sum
-    m00, m10, m11, m20, m21, m22 = b0 * b0, 0.0, 0.0, 0.0, 0.0, 0.0
-    coef = h
-    q00, q10, q11, q20, q21, q22 = coef * m00, 0.0, 0.0, 0.0, 0.0, 0.0
-    bound = 1.0
-    k = 0
-    while bound > 1e-18:
-        k += 1
-        g = h / k
-        t00, t10, t11, t20, t21, t22 = (
-            t00 * a00 * g,
-            (t10 * a00 + t11 * a10) * g,
-            t11 * a11 * g,
-            (t20 * a00 + t21 * a10 + t22 * a20) * g,
-            (t21 * a11 + t22 * a21) * g,
-            t22 * a22 * g,
-        )
-        f00, f10, f11, f20, f21, f22 = (
-            f00 + t00,
-            f10 + t10,
-            f11 + t11,
-            f20 + t20,
-            f21 + t21,
-            f22 + t22,
-        )
-        # S = A M; M <- S + S'
-        s01, s02 = a00 * m10, a00 * m20
-        s10, s11, s12 = a10 * m00 + a11 * m10, a10 * m10 + a11 * m11, a10 * m20 + a11 * m21
-        s20 = a20 * m00 + a21 * m10 + a22 * m20
-        s21 = a20 * m10 + a21 * m11 + a22 * m21
-        s22 = a20 * m20 + a21 * m21 + a22 * m22
-        m00, m10, m11 = 2.0 * a00 * m00, s10 + s01, 2.0 * s11
-        m20, m21, m22 = s20 + s02, s21 + s12, 2.0 * s22
-        coef *= h / (k + 1)
-        q00, q10, q11 = q00 + coef * m00, q10 + coef * m10, q11 + coef * m11
-        q20, q21, q22 = q20 + coef * m20, q21 + coef * m21, q22 + coef * m22
-        bound *= ratio / (k + 1)
-    for _ in range(s):
-        # W = phi q (the entries phi q phi' needs), then q += W phi'
-        w00 = f00 * q00
-        w10 = f10 * q00 + f11 * q10
-        w11 = f10 * q10 + f11 * q11
-        w20 = f20 * q00 + f21 * q10 + f22 * q20
-        w21 = f20 * q10 + f21 * q11 + f22 * q21
-        w22 = f20 * q20 + f21 * q21 + f22 * q22
-        q00, q10, q11 = q00 + w00 * f00, q10 + w10 * f00, q11 + w10 * f10 + w11 * f11
-        q20, q21 = q20 + w20 * f00, q21 + w20 * f10 + w21 * f11
-        q22 = q22 + w20 * f20 + w21 * f21 + w22 * f22
-        f00, f10, f11, f20, f21, f22 = (
-            f00 * f00,
-            f10 * f00 + f11 * f10,
-            f11 * f11,
-            f20 * f00 + f21 * f10 + f22 * f20,
-            f21 * f11 + f22 * f21,
-            f22 * f22,
-        )
+    h = dt_s
+    e, f = math.exp(-a * h), math.exp(-c * h)
+    p1, p2 = _phi12((c - a) * h)
+    f00, f10, f11 = e, a * h * e, e
+    f21 = (1.0 - _SQRT3) * c * h * f * p1
+    f20 = c * h * f * (_SQRT3 * p1 + (1.0 - _SQRT3) * a * h * (p1 - p2))
+    f22 = f
+    p00, p10, p11, p20, p21, p22 = _stationary_of(a, c, b0)
+    # M = phi P (full rows), then q = P - M phi' (lower triangle)
+    m00 = f00 * p00
+    m10 = f10 * p00 + f11 * p10
+    m11 = f10 * p10 + f11 * p11
+    m20 = f20 * p00 + f21 * p10 + f22 * p20
+    m21 = f20 * p10 + f21 * p11 + f22 * p21
+    m22 = f20 * p20 + f21 * p21 + f22 * p22
+    q00 = p00 - m00 * f00
+    q10 = p10 - m10 * f00
+    q11 = p11 - (m10 * f10 + m11 * f11)
+    q20 = p20 - m20 * f00
+    q21 = p21 - (m20 * f10 + m21 * f11)
+    q22 = p22 - (m20 * f20 + m21 * f21 + m22 * f22)
     return (f00, f10, f11, f20, f21, f22), (q00, q10, q11, q20, q21, q22)
 
 
@@ -171,11 +154,11 @@ def dryden_advance(
     """One aircraft's filters advanced by ``dt_s`` with the standard normals ``z0..z3``:
     the new states ``(x_u, x0, x1, x2)`` and ``(u_g, w_g, q_g)`` after the step.
 
-    ``x_u`` is the unit-variance u filter, ``x0..x2`` the w/q filter (:func:`_w_system`). A
+    ``x_u`` is the unit-variance u filter, ``x0..x2`` the w/q filter (:func:`_discretise`). A
     function of scalars, so a compiled caller passes no arrays (each one passed costs numba
     a reference count in and out).
     """
-    t_u, t_w, t_q, k = _times(alt_m, airspeed_mps, span_m)
+    t_u, t_w, t_q, k04 = _times(alt_m, airspeed_mps, span_m)
     a_u = math.exp(-dt_s / t_u)  # exact for the first-order u filter
     x_u = a_u * x_u + math.sqrt(1.0 - a_u * a_u) * z0
     phi, q = _discretise(1.0 / t_w, 1.0 / t_q, math.sqrt(1.0 / t_w), dt_s)
@@ -193,7 +176,7 @@ def dryden_advance(
     v = max(airspeed_mps, MIN_TURBULENCE_AIRSPEED_MPS)
     sigma_w = 0.1 * w20_mps
     w_n = _SQRT3 * n0 + (1.0 - _SQRT3) * n1
-    u_g = sigma_w / k**0.4 * x_u
+    u_g = sigma_w / k04 * x_u
     w_g = sigma_w * w_n
     q_g = -sigma_w * (w_n - n2) / (v * t_q)
     return x_u, n0, n1, n2, u_g, w_g, q_g
@@ -242,17 +225,6 @@ def _row(values: np.ndarray | float, n: int) -> np.ndarray:
     return a
 
 
-def _stationary(A: np.ndarray, b0: float) -> np.ndarray:
-    """P with A P + P A' + B B' = 0 (the stationary covariance); B = [b0, 0, 0]."""
-    n = A.shape[0]
-    eye = np.eye(n)
-    k = np.kron(A, eye) + np.kron(eye, A)
-    rhs = np.zeros(n * n)
-    rhs[0] = -b0 * b0
-    p = np.linalg.solve(k, rhs).reshape(n, n)
-    return 0.5 * (p + p.T)
-
-
 class Dryden:
     """Dryden u_g, w_g, q_g for a batch of aircraft (shape ``(n,)``; 1 for one flight).
 
@@ -288,8 +260,11 @@ class Dryden:
         alts = np.broadcast_to(np.asarray(alt_m, float), (n,))
         speeds = np.broadcast_to(np.asarray(airspeed_mps, float), (n,))
         for i in range(n):
-            _t_u, t_w, t_q, _k = _times(float(alts[i]), float(speeds[i]), self.span_m)
-            P = _stationary(_w_system(t_w, t_q), math.sqrt(1.0 / t_w))
+            _t_u, t_w, t_q, _k04 = _times(float(alts[i]), float(speeds[i]), self.span_m)
+            p6 = _stationary_of(1.0 / t_w, 1.0 / t_q, math.sqrt(1.0 / t_w))
+            P = np.zeros((3, 3))
+            P[np.tril_indices(3)] = p6
+            P = P + np.tril(P, -1).T
             self.x_w[i] = np.linalg.cholesky(P + 1e-15 * np.eye(3)) @ z0[i, 1:]
         self._out = np.empty((n, 3))
 

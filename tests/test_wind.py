@@ -151,25 +151,57 @@ def test_the_wind_fields_turbulence_is_the_one_draw_per_step_stream():
         assert got.headwind_mps == mean_headwind_mps(cfg.environment, alt) - float(ug[0])
 
 
+def _lyapunov(t_w: float, t_q: float) -> np.ndarray:
+    """The w/q filter's stationary covariance solved numerically (A P + P A' + B B' = 0 as
+    one linear system), independent of the closed form the filter uses."""
+    a, c = 1.0 / t_w, 1.0 / t_q
+    r3 = math.sqrt(3.0)
+    A = np.array([[-a, 0.0, 0.0], [a, -a, 0.0], [r3 * c, (1.0 - r3) * c, -c]])
+    eye = np.eye(3)
+    rhs = np.zeros(9)
+    rhs[0] = -a  # B B' with B = [sqrt(a), 0, 0]
+    p = np.linalg.solve(np.kron(A, eye) + np.kron(eye, A), rhs).reshape(3, 3)
+    return 0.5 * (p + p.T)
+
+
+def _full(tri: tuple[float, ...]) -> np.ndarray:
+    m = np.zeros((3, 3))
+    m[np.tril_indices(3)] = tri
+    return m + np.tril(m, -1).T
+
+
 @pytest.mark.parametrize("dt", [0.001, 0.02, 0.2, 1.0])
 def test_dryden_discretisation_is_the_exact_one(dt):
     """The w/q filter's step against what it must be: the transition's closed-form entries,
     and the noise covariance that keeps the stationary covariance P stationary,
-    P = phi P phi' + q (Lyapunov), for close and for distinct poles."""
-    from sim_plant.dryden import _discretise, _stationary, _w_system
+    P = phi P phi' + q (Lyapunov), for close, equal and distinct poles; P itself against a
+    numerical solve of the Lyapunov equation."""
+    from sim_plant.dryden import _discretise, _stationary_of
 
-    for t_w, t_q in [(0.3, 0.17), (2.0, 0.2), (0.25, 0.25 * (1 + 1e-7)), (5.0, 5.0)]:
+    for t_w, t_q in [(0.3, 0.17), (2.0, 0.2), (0.25, 0.25 * (1 + 1e-7)), (5.0, 5.0), (0.5, 2.0)]:
         a, c = 1.0 / t_w, 1.0 / t_q
         (f00, f10, f11, f20, f21, f22), q6 = _discretise(a, c, math.sqrt(a), dt)
         ea, ec = math.exp(-a * dt), math.exp(-c * dt)
         assert (f00, f10, f11, f22) == pytest.approx((ea, a * dt * ea, ea, ec), rel=1e-13)
+        phi = np.array([[f00, 0, 0], [f10, f11, 0], [f20, f21, f22]])
+        # the transition against the matrix exponential (scaling and squaring of a Taylor
+        # series, independent of the closed form)
+        r3 = math.sqrt(3.0)
+        A = np.array([[-a, 0.0, 0.0], [a, -a, 0.0], [r3 * c, (1.0 - r3) * c, -c]]) * dt
+        s = max(0, math.ceil(math.log2(max(np.abs(A).sum(axis=1).max(), 1e-300) / 0.1)))
+        As = A / 2.0**s
+        e, term = np.eye(3), np.eye(3)
+        for k in range(1, 30):
+            term = term @ As / k
+            e = e + term
+        for _ in range(s):
+            e = e @ e
+        assert np.abs(phi - e).max() <= 1e-12 * np.abs(e).max()
         if abs(a - c) > 0.1 * a:  # the divided difference is well conditioned here
             f21_exact = (1.0 - math.sqrt(3.0)) * c * (ea - ec) / (c - a)
             assert f21 == pytest.approx(f21_exact, rel=1e-12)
-        phi = np.array([[f00, 0, 0], [f10, f11, 0], [f20, f21, f22]])
-        q = np.zeros((3, 3))
-        q[np.tril_indices(3)] = q6
-        q = q + np.tril(q, -1).T
-        P = _stationary(_w_system(t_w, t_q), math.sqrt(a))
+        P = _lyapunov(t_w, t_q)
+        assert np.abs(_full(_stationary_of(a, c, math.sqrt(a))) - P).max() <= 1e-14
+        q = _full(q6)
         assert np.abs(P - phi @ P @ phi.T - q).max() <= 1e-10 * np.abs(q).max()
         assert np.all(np.linalg.eigvalsh(q + 1e-15 * np.eye(3)) > 0)
