@@ -136,6 +136,21 @@ def _discretise(
 
 
 @kernel
+def _cholesky_of(
+    m: tuple[float, float, float, float, float, float],
+) -> tuple[float, float, float, float, float, float]:
+    """The lower Cholesky factor of the symmetric 3x3 ``m + 1e-15 I``, both as lower triangles
+    ``(x00, x10, x11, x20, x21, x22)``; the floor keeps a step's tiny covariance definite."""
+    l00 = math.sqrt(m[0] + 1e-15)
+    l10 = m[1] / l00
+    l11 = math.sqrt(m[2] + 1e-15 - l10 * l10)
+    l20 = m[3] / l00
+    l21 = (m[4] - l20 * l10) / l11
+    l22 = math.sqrt(m[5] + 1e-15 - l20 * l20 - l21 * l21)
+    return l00, l10, l11, l20, l21, l22
+
+
+@kernel
 def dryden_advance(
     x_u: float,
     x0: float,
@@ -163,13 +178,7 @@ def dryden_advance(
     x_u = a_u * x_u + math.sqrt(1.0 - a_u * a_u) * z0
     phi, q = _discretise(1.0 / t_w, 1.0 / t_q, math.sqrt(1.0 / t_w), dt_s)
     f00, f10, f11, f20, f21, f22 = phi
-    # Cholesky factor of q + 1e-15 I (the floor keeps it definite at tiny steps)
-    l00 = math.sqrt(q[0] + 1e-15)
-    l10 = q[1] / l00
-    l11 = math.sqrt(q[2] + 1e-15 - l10 * l10)
-    l20 = q[3] / l00
-    l21 = (q[4] - l20 * l10) / l11
-    l22 = math.sqrt(q[5] + 1e-15 - l20 * l20 - l21 * l21)
+    l00, l10, l11, l20, l21, l22 = _cholesky_of(q)
     n0 = f00 * x0 + l00 * z1
     n1 = f10 * x0 + f11 * x1 + l10 * z1 + l11 * z2
     n2 = f20 * x0 + f21 * x1 + f22 * x2 + l20 * z1 + l21 * z2 + l22 * z3
@@ -261,11 +270,11 @@ class Dryden:
         speeds = np.broadcast_to(np.asarray(airspeed_mps, float), (n,))
         for i in range(n):
             _t_u, t_w, t_q, _k04 = _times(float(alts[i]), float(speeds[i]), self.span_m)
-            p6 = _stationary_of(1.0 / t_w, 1.0 / t_q, math.sqrt(1.0 / t_w))
-            P = np.zeros((3, 3))
-            P[np.tril_indices(3)] = p6
-            P = P + np.tril(P, -1).T
-            self.x_w[i] = np.linalg.cholesky(P + 1e-15 * np.eye(3)) @ z0[i, 1:]
+            l00, l10, l11, l20, l21, l22 = _cholesky_of(
+                _stationary_of(1.0 / t_w, 1.0 / t_q, math.sqrt(1.0 / t_w))
+            )
+            z1, z2, z3 = (float(v) for v in z0[i, 1:])
+            self.x_w[i] = (l00 * z1, l10 * z1 + l11 * z2, l20 * z1 + l21 * z2 + l22 * z3)
         self._out = np.empty((n, 3))
 
     def step(

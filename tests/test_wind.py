@@ -205,3 +205,21 @@ def test_dryden_discretisation_is_the_exact_one(dt):
         q = _full(q6)
         assert np.abs(P - phi @ P @ phi.T - q).max() <= 1e-10 * np.abs(q).max()
         assert np.all(np.linalg.eigvalsh(q + 1e-15 * np.eye(3)) > 0)
+
+
+def test_dryden_starts_from_its_stationary_distribution():
+    """The filters' first state, over many aircraft, has the stationary covariance (the
+    numerical Lyapunov solve, not the closed form the filter draws with)."""
+    n = 40_000
+    rng = np.random.default_rng(7)
+    alt, speed = 2.0, 5.5  # low: T_w and T_q close (the double pole is near 3.8 m)
+    turb = Dryden(2.0, 3.0, np.full(n, alt), np.full(n, speed), rng.standard_normal((n, 4)))
+    from sim_plant.dryden import _times
+
+    _t_u, t_w, t_q, _k04 = _times(alt, speed, 3.0)
+    P = _lyapunov(t_w, t_q)
+    C = np.cov(turb.x_w.T)
+    # a sample covariance of n draws: each entry within 4 standard errors
+    se = np.sqrt((P**2 + np.outer(np.diag(P), np.diag(P))) / n)
+    assert np.all(np.abs(C - P) <= 4.0 * se)
+    assert np.abs(turb.x_u.var() - 1.0) <= 4.0 * math.sqrt(2.0 / n)
