@@ -253,6 +253,41 @@ def test_csv_columns_and_values(tmp_path: Path) -> None:
     assert float(rows[4]["e1"]) == law(4).e1
 
 
+def test_csv_blocks_keep_every_row_and_value(tmp_path: Path) -> None:
+    """Rows are written in blocks (CSV_BLOCK_ROWS, and at each flush): across block
+    boundaries and flushes every row is there once, in order, with every value exact, a
+    missing side as empty cells, ints from bools as ints, nan and inf as such."""
+    from dataclasses import replace
+
+    from fw_offboard.logs.flight_log import CSV_BLOCK_ROWS
+
+    n = 2 * CSV_BLOCK_ROWS + 37
+    log = FlightLogWriter(tmp_path, side="embedded", parameters={}, px4_intervals_us={})
+    for k in range(n):
+        p = replace(plant(k), w_mps=math.nan if k % 7 == 0 else 1.0 / (k + 3), on_ground=k % 2 == 0)
+        lw = replace(law(k), e2=math.inf if k == 5 else 0.1 * k, thrust_saturated=k % 3 == 0)
+        log.write_step(vehicle(k), None, None if k % 11 == 4 else p, None if k % 13 == 6 else lw)
+        if k == 300:
+            log.flush()
+            assert len(_csv(tmp_path / "flight.csv.part")) == 301  # everything up to the flush
+    log.finish({})
+    rows = _csv(tmp_path / "flight.csv")
+    assert [int(r["timestamp"]) for r in rows] == [T0 + DT * k for k in range(n)]
+    for k, r in enumerate(rows):
+        if k % 11 == 4:
+            assert r["x_m"] == "" and r["on_ground"] == ""
+        else:
+            w = float(r["w_mps"])
+            assert math.isnan(w) if k % 7 == 0 else w == 1.0 / (k + 3)
+            assert r["on_ground"] == str(int(k % 2 == 0)) and float(r["x_m"]) == plant(k).x_m
+        if k % 13 == 6:
+            assert r["e1"] == "" and r["phase"] == "" and r["phase_name"] == ""
+        else:
+            assert float(r["e2"]) == (math.inf if k == 5 else 0.1 * k)
+            assert r["thrust_saturated"] == str(int(k % 3 == 0))
+            assert r["phase_name"] == ("ROTATION" if k == 0 else "CLIMB")
+
+
 def test_offboard_side_without_plant(tmp_path: Path) -> None:
     log = FlightLogWriter(tmp_path, side="offboard", parameters={})
     log.write_step(vehicle(0, offboard=False, armed=False), None, None, law(0))
@@ -260,7 +295,7 @@ def test_offboard_side_without_plant(tmp_path: Path) -> None:
     log.finish({})
     rows = _csv(tmp_path / "flight.csv")
     assert rows[0]["x_m"] == "" and rows[1]["friction_n"] == ""
-    assert float(rows[1]["e1"]) == law(1).e1  # exact round trip (17 digits)
+    assert float(rows[1]["e1"]) == law(1).e1  # exact round trip (shortest form)
     ulog = ULog(str(tmp_path / "flight.ulg"))
     assert "fw_plant_state" not in {d.name for d in ulog.data_list}
     st = ulog.get_dataset("vehicle_status").data

@@ -68,8 +68,7 @@ class CsvLogWriter(StreamedFile):
             raise ValueError(f"csv row has {len(values)} values for {len(self.columns)} columns")
         self._writer.writerow(values)
 
-    def write_line(self, line: str) -> None:
-        """Write one already formatted row (ending in ``\\n``), for callers that format
-        their rows themselves because ``csv.writer`` is too slow for them (the flight log,
-        written at every control step). The caller keeps to the columns."""
-        self._out.write(line.encode())
+    def write_block(self, data: bytes) -> None:
+        """Write rows already formatted and encoded (each ending in ``\\n``), for callers
+        that format many rows at once (the flight log). The caller keeps to the columns."""
+        self._out.write(data)

@@ -3,7 +3,8 @@
 `FlightLogWriter` is the one log object the runner talks to. Per control step it writes the
 PX4 topics of the vehicle state and command (so PX4 Flight Review and PlotJuggler show the
 flight as they show a PX4 log) and the project topics ``fw_plant_state`` and
-``fw_unified_law`` to the ULog, and one row to the CSV.
+``fw_unified_law`` to the ULog, and one row to the CSV (kept, and written as a block of
+:data:`CSV_BLOCK_ROWS` rows and at every flush).
 
 Completeness: files are ``<name>.part`` until `FlightLogWriter.finish` renames them; after
 `FlightLogWriter.abort` only ``.part`` files remain and there is no ``summary.json``.
@@ -24,7 +25,7 @@ from dataclasses import dataclass, fields
 from operator import attrgetter
 from pathlib import Path
 from types import TracebackType
-from typing import Protocol
+from typing import Any, Protocol
 
 from fw_offboard.logs import px4_topics as px4
 from fw_offboard.logs.atomic import LogWriteError, atomic_write_text, part_path
@@ -69,16 +70,24 @@ _PLANT_FIELDS = field_names(PlantRecord)[1:]
 _LAW_FIELDS = field_names(LawRecord)[1:]
 
 
-def _row_format(record_type: type) -> str:
-    # integers as integers; floats with 17 significant digits, which round-trip exactly
-    hints = {f.name: f.type for f in fields(record_type)}
-    return ",".join(
-        "%d" if hints[n] in (int, "int") else "%.17g" for n in field_names(record_type)[1:]
-    )
+#: CSV rows are kept and written this many at a time (and at every flush): formatting a
+#: block of rows in Arrow's C++ costs about half of Python's per-row ``%.17g``.
+CSV_BLOCK_ROWS = 250
 
 
-_PLANT_FORMAT = _row_format(PlantRecord)
-_LAW_FORMAT = _row_format(LawRecord)
+@functools.cache
+def _arrow() -> tuple[Any, Any, Any]:
+    """pyarrow, pyarrow.csv and the CSV block options, imported when the first flight log
+    is opened (before its flight: a real-time loop must not wait for the import), not when
+    the CLI starts. Integers are written as integers, floats in their shortest form that
+    reads back exactly (``nan``, ``inf``), a missing value as an empty cell, nothing
+    quoted (phase names need no quotes)."""
+    import pyarrow as pa
+    import pyarrow.csv as pa_csv
+
+    return pa, pa_csv, pa_csv.WriteOptions(include_header=False, quoting_style="none")
+
+
 #: The numeric columns of ``flight.csv`` (and of ``log merge``'s ``merged.csv``).
 CSV_COLUMNS: tuple[str, ...] = ("timestamp", *_PLANT_FIELDS, *_LAW_FIELDS)
 #: Columns of ``flight.csv``: the numeric ones, then ``phase_name`` (the law's phase by
@@ -253,9 +262,11 @@ class FlightLogWriter:
         self._last_ts = [start_timestamp_us] * len(self._ulog.topics)
         self._plant_values = attrgetter(*_PLANT_FIELDS)
         self._law_values = attrgetter(*_LAW_FIELDS)
-        self._no_plant_cells = "," * (len(_PLANT_FIELDS) - 1)
-        self._no_law_cells = "," * len(_LAW_FIELDS)  # and an empty phase_name
         self._phase_names = functools.cache(phase_name)
+        #: CSV rows not yet written: (timestamp, plant values or None, law values or None,
+        #: phase name or None), written as a block (:data:`CSV_BLOCK_ROWS`, and at flush)
+        self._csv_rows: list[tuple[int, tuple | None, tuple | None, str | None]] = []
+        _arrow()
         try:
             self._csv = CsvLogWriter(self.csv_path, FLIGHT_CSV_COLUMNS, fsync=fsync)
         except OSError:
@@ -313,21 +324,40 @@ class FlightLogWriter:
             if ts >= due[tecs]:
                 due[tecs] = ts + every[tecs]
                 put(tecs, ts, px4.tecs_status_row(vehicle, law.u_d_mps if law else math.nan))
+            plant_values = law_values = name = None
             if plant is not None:
                 plant_values = self._plant_values(plant)
                 put(self._plant_id, plant.timestamp, plant_values)
-                plant_cells = _PLANT_FORMAT % plant_values
-            else:
-                plant_cells = self._no_plant_cells
             if law is not None:
                 law_values = self._law_values(law)
                 put(self._law_id, law.timestamp, law_values)
-                law_cells = f"{_LAW_FORMAT % law_values},{self._phase_names(law.phase)}"
-            else:
-                law_cells = self._no_law_cells
-            self._csv.write_line(f"{ts},{plant_cells},{law_cells}\n")
+                name = self._phase_names(law.phase)
+            rows = self._csv_rows
+            rows.append((ts, plant_values, law_values, name))
+            if len(rows) >= CSV_BLOCK_ROWS:
+                self._write_csv_rows()
         except OSError as exc:
             self._degrade(exc)
+
+    def _write_csv_rows(self) -> None:
+        """Write the kept CSV rows as one block (formatted by Arrow, column by column)."""
+        rows = self._csv_rows
+        if not rows:
+            return
+        pa, pa_csv, options = _arrow()
+        no_plant, no_law = (None,) * len(_PLANT_FIELDS), (None,) * len(_LAW_FIELDS)
+        # every record field as a double (its ints are flags and phase codes: "1", "3")
+        plant_cols = zip(*(no_plant if r[1] is None else r[1] for r in rows), strict=True)
+        law_cols = zip(*(no_law if r[2] is None else r[2] for r in rows), strict=True)
+        arrays = [pa.array([r[0] for r in rows], pa.int64())]
+        arrays += [pa.array(c, pa.float64()) for c in (*plant_cols, *law_cols)]
+        arrays.append(pa.array([r[3] for r in rows], pa.string()))
+        out = pa.BufferOutputStream()
+        pa_csv.write_csv(pa.Table.from_arrays(arrays, names=FLIGHT_CSV_COLUMNS), out, options)
+        # the rows go once formatted: an interrupt (Ctrl-C) while formatting keeps them for
+        # the finish
+        self._csv_rows = []
+        self._csv.write_block(out.getvalue().to_pybytes())
 
     def _put(self, topic_id: int, timestamp_us: int, values: tuple) -> None:
         if timestamp_us < self._last_ts[topic_id]:
@@ -362,6 +392,7 @@ class FlightLogWriter:
             return
         try:
             self._ulog.flush()
+            self._write_csv_rows()
             self._csv.flush()
         except OSError as exc:
             self._degrade(exc)
@@ -389,6 +420,7 @@ class FlightLogWriter:
         if not self.degraded:
             try:
                 self._ulog.close()
+                self._write_csv_rows()
                 self._csv.close()
             except OSError as exc:
                 self._degrade(exc)
@@ -410,6 +442,7 @@ class FlightLogWriter:
             try:
                 self._ulog.log_string(max(self._last_ts), f"run aborted: {reason}", "ERR")
                 self._ulog.flush()
+                self._write_csv_rows()
                 self._csv.flush()
             except OSError as exc:
                 self._degrade(exc)
