@@ -254,6 +254,12 @@ def mission_kernel(
             st = got
 
 
+#: Stand-ins for the generators of sensors without noise and of a link without faults: the
+#: kernel draws from those only when they are on (``S[1]``, ``F[0]``), and building the
+#: seven a run would cost more than a tenth of a millisecond. The equality tests fly both.
+_NEVER_DRAWN = tuple(np.random.default_rng(0) for _ in range(6))
+
+
 def fly_compiled(cfg: Config, *, clock: Callable[[], float] = time.perf_counter) -> RunResult:
     """Fly ``cfg`` as ``runner.run(cfg, with_faults(EmbeddedLink(cfg), cfg))`` does,
     compiled (module notes).
@@ -280,6 +286,7 @@ def fly_compiled(cfg: Config, *, clock: Callable[[], float] = time.perf_counter)
     contacts = np.zeros((MAX_CONTACTS, 6))
     last = np.zeros(11)
     timing = (dt_s, float(round(dt_s * 1e6)), float(n_sub), sc.max_time_s * 1e6, sc.target_alt_m)
+    S, F = sensor_numbers(cfg), fault_numbers(cfg)
     code = mission_kernel(
         mem,
         t.konst,
@@ -290,13 +297,13 @@ def fly_compiled(cfg: Config, *, clock: Callable[[], float] = time.perf_counter)
         t.check,
         P,
         timing,
-        sensor_numbers(cfg),
+        S,
         E,
-        fault_numbers(cfg),
+        F,
         W,
         rng_turb,
-        np.random.default_rng(cfg.sensors.seed),
-        link_generators(cfg),
+        np.random.default_rng(cfg.sensors.seed) if S[1] > 0.0 else _NEVER_DRAWN[0],
+        link_generators(cfg) if F[0] > 0.0 else _NEVER_DRAWN,
         stall_alpha_rad(af),
         pl,
         np.zeros((MAX_DELAYED, D_SIZE)),
