@@ -72,7 +72,7 @@ def _stationary_of(
     """The w/q filter's stationary covariance P (A P + P A' + B B' = 0, B = [b0, 0, 0]) as
     its lower triangle ``(p00, p10, p11, p20, p21, p22)``; ``a = 1 / T_w``, ``c = 1 / T_q``.
 
-    A is lower triangular (module notes), so the Lyapunov equation solves entry by entry:
+    A is lower triangular (:func:`_discretise`), so the Lyapunov equation solves entry by entry:
     p00 = b0^2 / 2a, p10 = p11 = p00 / 2, p20 = c (sqrt(3) p00 + (1 - sqrt(3)) p10) / (a + c),
     p21 = (c p11 + a p20) / (a + c) (as sqrt(3) p10 + (1 - sqrt(3)) p11 = p11), and
     p22 = sqrt(3) p20 + (1 - sqrt(3)) p21. With b0^2 = a, w_n = sqrt(3) x1 + (1 - sqrt(3)) x2
@@ -99,8 +99,10 @@ def _discretise(
 
         A = [[-a, 0, 0], [a, -a, 0], [sqrt(3) c, (1 - sqrt(3)) c, -c]]
 
-    (x1, x2 the (1 + T_w s)^-2 chain, x3 the q_g filter's lag; ``a = 1 / T_w``,
-    ``c = 1 / T_q``). Both come back as their lower triangles ``(x00, x10, x11, x20, x21,
+    (``a = 1 / T_w``, ``c = 1 / T_q``): x1, x2 are the (1 + T_w s)^-2 chain, and
+    w_n = sqrt(3) x1 + (1 - sqrt(3)) x2 realises (1 + sqrt(3) T_w s) / (1 + T_w s)^2 driven
+    by white noise of intensity 1 / T_w (unit stationary variance); x3 = w_n / (1 + T_q s) is
+    the q_g filter's lag. Both come back as their lower triangles ``(x00, x10, x11, x20, x21,
     x22)`` (``phi`` is lower triangular, ``q`` symmetric).
 
     ``phi`` in closed form: with E = e^(-a h), F = e^(-c h), z = (c - a) h,
