@@ -260,6 +260,9 @@ class FlightLogWriter:
         self._law_id = add(LAW_TOPIC, record_topic_fields(LawRecord))
         self._ulog.begin_data()
         self._last_ts = [start_timestamp_us] * len(self._ulog.topics)
+        self._pack = [self._ulog.packer(i) for i in range(len(self._ulog.topics))]
+        #: the step's ULog messages, written together at its end
+        self._step_messages: list[bytes] = []
         self._plant_values = attrgetter(*_PLANT_FIELDS)
         self._law_values = attrgetter(*_LAW_FIELDS)
         self._phase_names = functools.cache(phase_name)
@@ -332,6 +335,10 @@ class FlightLogWriter:
                 law_values = self._law_values(law)
                 put(self._law_id, law.timestamp, law_values)
                 name = self._phase_names(law.phase)
+            messages = self._step_messages
+            if messages:
+                self._step_messages = []
+                self._ulog.write_packed(b"".join(messages))
             rows = self._csv_rows
             rows.append((ts, plant_values, law_values, name))
             if len(rows) >= CSV_BLOCK_ROWS:
@@ -364,7 +371,7 @@ class FlightLogWriter:
             self._nonmonotonic(topic_id, timestamp_us)
             return
         self._last_ts[topic_id] = timestamp_us
-        self._ulog.write(topic_id, timestamp_us, values)
+        self._step_messages.append(self._pack[topic_id](timestamp_us, values))
 
     def _nonmonotonic(self, topic_id: int, timestamp_us: int) -> None:
         self.nonmonotonic_dropped += 1

@@ -418,6 +418,30 @@ class ULogWriter(StreamedFile):
             self.begin_data()
         self._out.write(self._packers[topic_id].pack(timestamp_us, values))
 
+    def packer(self, topic_id: int) -> Callable[[int, Sequence[object]], bytes]:
+        """The packing of one topic's samples, for callers that gather a step's messages and
+        write them at once (:meth:`write_packed`): ``(timestamp_us, values) -> bytes``, with
+        the checks and errors of :meth:`write`.
+
+        Parameters
+        ----------
+        topic_id : int
+            The msg_id from `add_topic`.
+        """
+        return self._packers[topic_id].pack
+
+    def write_packed(self, data: bytes) -> None:
+        """Write data messages made by :meth:`packer`, as they are.
+
+        Raises
+        ------
+        LogWriteError
+            On a write error.
+        """
+        if not self._data_started:
+            self.begin_data()
+        self._out.write(data)
+
     def log_string(self, timestamp_us: int, text: str, level: str = "INFO") -> None:
         """Write a logged string ('L'); `level` is EMERG, ALERT, CRIT, ERR, WARNING,
         NOTICE, INFO or DEBUG (long forms like ERROR also accepted).
