@@ -6,6 +6,7 @@ import csv
 import errno
 import json
 import math
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -14,7 +15,7 @@ from pyulog import ULog
 
 from fw_offboard.logs import atomic
 from fw_offboard.logs.atomic import LogWriteError
-from fw_offboard.logs.flight_log import FlightLogWriter
+from fw_offboard.logs.flight_log import CSV_BLOCK_ROWS, FlightLogWriter
 from fw_offboard.logs.px4_topics import pitch_to_quaternion
 from fw_offboard.records import EventRecord, LawRecord, Phase, PlantRecord
 from fw_offboard.state import Command, VehicleState
@@ -257,10 +258,6 @@ def test_csv_blocks_keep_every_row_and_value(tmp_path: Path) -> None:
     """Rows are written in blocks (CSV_BLOCK_ROWS, and at each flush): across block
     boundaries and flushes every row is there once, in order, with every value exact, a
     missing side as empty cells, ints from bools as ints, nan and inf as such."""
-    from dataclasses import replace
-
-    from fw_offboard.logs.flight_log import CSV_BLOCK_ROWS
-
     n = 2 * CSV_BLOCK_ROWS + 37
     log = FlightLogWriter(tmp_path, side="embedded", parameters={}, px4_intervals_us={})
     for k in range(n):

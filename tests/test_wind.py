@@ -9,7 +9,7 @@ import pytest
 from fw_offboard.config import Environment, load_config
 from fw_offboard.links.embedded import EmbeddedLink
 from fw_offboard.runner import run
-from sim_plant.dryden import Dryden
+from sim_plant.dryden import Dryden, _discretise, _stationary_of, _times
 from sim_plant.dynamics import PlantInputs, PlantState, WindSample, forces
 from sim_plant.plant import Plant
 from sim_plant.wind import gust_value, mean_headwind_mps
@@ -155,13 +155,30 @@ def _lyapunov(t_w: float, t_q: float) -> np.ndarray:
     """The w/q filter's stationary covariance solved numerically (A P + P A' + B B' = 0 as
     one linear system), independent of the closed form the filter uses."""
     a, c = 1.0 / t_w, 1.0 / t_q
-    r3 = math.sqrt(3.0)
-    A = np.array([[-a, 0.0, 0.0], [a, -a, 0.0], [r3 * c, (1.0 - r3) * c, -c]])
+    A = _w_matrix(a, c)
     eye = np.eye(3)
     rhs = np.zeros(9)
     rhs[0] = -a  # B B' with B = [sqrt(a), 0, 0]
     p = np.linalg.solve(np.kron(A, eye) + np.kron(eye, A), rhs).reshape(3, 3)
     return 0.5 * (p + p.T)
+
+
+def _expm(M: np.ndarray) -> np.ndarray:
+    """e^M by scaling and squaring a Taylor series: independent of the closed form."""
+    s = max(0, math.ceil(math.log2(max(np.abs(M).sum(axis=1).max(), 1e-300) / 0.1)))
+    Ms = M / 2.0**s
+    e, term = np.eye(len(M)), np.eye(len(M))
+    for k in range(1, 30):
+        term = term @ Ms / k
+        e = e + term
+    for _ in range(s):
+        e = e @ e
+    return e
+
+
+def _w_matrix(a: float, c: float) -> np.ndarray:
+    r3 = math.sqrt(3.0)
+    return np.array([[-a, 0.0, 0.0], [a, -a, 0.0], [r3 * c, (1.0 - r3) * c, -c]])
 
 
 def _full(tri: tuple[float, ...]) -> np.ndarray:
@@ -175,27 +192,16 @@ def test_dryden_discretisation_is_the_exact_one(dt):
     """The w/q filter's step against what it must be: the transition's closed-form entries,
     and the noise covariance that keeps the stationary covariance P stationary,
     P = phi P phi' + q (Lyapunov), for close, equal and distinct poles; P itself against a
-    numerical solve of the Lyapunov equation."""
-    from sim_plant.dryden import _discretise, _stationary_of
-
+    numerical solve of the Lyapunov equation, and q against Van Loan's exponential (which
+    knows nothing of P)."""
     for t_w, t_q in [(0.3, 0.17), (2.0, 0.2), (0.25, 0.25 * (1 + 1e-7)), (5.0, 5.0), (0.5, 2.0)]:
         a, c = 1.0 / t_w, 1.0 / t_q
         (f00, f10, f11, f20, f21, f22), q6 = _discretise(a, c, math.sqrt(a), dt)
         ea, ec = math.exp(-a * dt), math.exp(-c * dt)
         assert (f00, f10, f11, f22) == pytest.approx((ea, a * dt * ea, ea, ec), rel=1e-13)
         phi = np.array([[f00, 0, 0], [f10, f11, 0], [f20, f21, f22]])
-        # the transition against the matrix exponential (scaling and squaring of a Taylor
-        # series, independent of the closed form)
-        r3 = math.sqrt(3.0)
-        A = np.array([[-a, 0.0, 0.0], [a, -a, 0.0], [r3 * c, (1.0 - r3) * c, -c]]) * dt
-        s = max(0, math.ceil(math.log2(max(np.abs(A).sum(axis=1).max(), 1e-300) / 0.1)))
-        As = A / 2.0**s
-        e, term = np.eye(3), np.eye(3)
-        for k in range(1, 30):
-            term = term @ As / k
-            e = e + term
-        for _ in range(s):
-            e = e @ e
+        A = _w_matrix(a, c)
+        e = _expm(A * dt)  # the transition against the matrix exponential
         assert np.abs(phi - e).max() <= 1e-12 * np.abs(e).max()
         if abs(a - c) > 0.1 * a:  # the divided difference is well conditioned here
             f21_exact = (1.0 - math.sqrt(3.0)) * c * (ea - ec) / (c - a)
@@ -204,6 +210,12 @@ def test_dryden_discretisation_is_the_exact_one(dt):
         assert np.abs(_full(_stationary_of(a, c, math.sqrt(a))) - P).max() <= 1e-14
         q = _full(q6)
         assert np.abs(P - phi @ P @ phi.T - q).max() <= 1e-10 * np.abs(q).max()
+        # Van Loan: e^([[-A, B B'], [0, A']] dt) = [[., G], [0, phi']] and q = phi G
+        bb = np.zeros((3, 3))
+        bb[0, 0] = a
+        van_loan = _expm(np.block([[-A, bb], [np.zeros((3, 3)), A.T]]) * dt)
+        q_vl = van_loan[3:, 3:].T @ van_loan[:3, 3:]
+        assert np.abs(q - q_vl).max() <= 1e-10 * np.abs(q_vl).max()
         assert np.all(np.linalg.eigvalsh(q + 1e-15 * np.eye(3)) > 0)
 
 
@@ -214,8 +226,6 @@ def test_dryden_starts_from_its_stationary_distribution():
     rng = np.random.default_rng(7)
     alt, speed = 2.0, 5.5  # low: T_w and T_q close (the double pole is near 3.8 m)
     turb = Dryden(2.0, 3.0, np.full(n, alt), np.full(n, speed), rng.standard_normal((n, 4)))
-    from sim_plant.dryden import _times
-
     _t_u, t_w, t_q, _k04 = _times(alt, speed, 3.0)
     P = _lyapunov(t_w, t_q)
     C = np.cov(turb.x_w.T)

@@ -414,9 +414,7 @@ class ULogWriter(StreamedFile):
         LogWriteError
             On a write error.
         """
-        if not self._data_started:
-            self.begin_data()
-        self._out.write(self._packers[topic_id].pack(timestamp_us, values))
+        self.write_packed(self._packers[topic_id].pack(timestamp_us, values))
 
     def packer(self, topic_id: int) -> Callable[[int, Sequence[object]], bytes]:
         """The packing of one topic's samples, for callers that gather a step's messages and
