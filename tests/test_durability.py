@@ -28,7 +28,12 @@ def _start(out: Path, *extra: str, **kw) -> subprocess.Popen:
     )
 
 
-def _wait_for_data(path: Path, min_bytes: int, timeout_s: float = 30.0) -> None:
+# Wall-clock bounds only catch a hung process: a first run after a source change compiles the
+# kernels (about 15 s, more on a busy machine) before the flight writes anything.
+TIMEOUT_S = 180.0
+
+
+def _wait_for_data(path: Path, min_bytes: int, timeout_s: float = TIMEOUT_S) -> None:
     t0 = time.monotonic()
     while time.monotonic() - t0 < timeout_s:
         if path.exists() and path.stat().st_size >= min_bytes:
@@ -44,7 +49,7 @@ def test_signal_finishes_the_logs(tmp_path, sig):
     try:
         _wait_for_data(out / "flight.ulg.part", 300_000)
         proc.send_signal(sig)
-        _, err = proc.communicate(timeout=30)
+        _, err = proc.communicate(timeout=TIMEOUT_S)
     finally:
         proc.kill()
     assert proc.returncode == 130, err
@@ -81,7 +86,7 @@ def _limit_file_size():
 def test_full_disk_degrades_logging_and_the_flight_goes_on(tmp_path):
     out = tmp_path / "run"
     proc = _start(out, preexec_fn=_limit_file_size)
-    stdout, err = proc.communicate(timeout=60)
+    stdout, err = proc.communicate(timeout=TIMEOUT_S)
     assert proc.returncode == 3, err
     assert "logging degraded" in err and len(err.strip().splitlines()) <= 2
     assert "landing complete" in stdout  # the flight finished all the same
@@ -97,7 +102,7 @@ def test_unwritable_folder_is_refused_before_flying(tmp_path):  # pragma: no cov
     ro = tmp_path / "ro"
     ro.mkdir(mode=0o500)
     proc = _start(ro / "run")
-    stdout, err = proc.communicate(timeout=60)
+    stdout, err = proc.communicate(timeout=TIMEOUT_S)
     assert proc.returncode == 2 and "not writable" in err and len(err.strip().splitlines()) == 1
     assert not stdout and not (ro / "run").exists()
 
@@ -106,7 +111,7 @@ def test_unwritable_parent_is_refused_before_flying(tmp_path):
     blocker = tmp_path / "file"
     blocker.write_text("not a folder")
     proc = _start(blocker / "run")  # cannot create a folder under a file, even as root
-    stdout, err = proc.communicate(timeout=60)
+    stdout, err = proc.communicate(timeout=TIMEOUT_S)
     assert proc.returncode == 2, err
     assert "is a file" in err and len(err.strip().splitlines()) == 1 and not stdout
 
