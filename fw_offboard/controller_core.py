@@ -50,7 +50,7 @@ from fw_offboard.guidance import (
     lift_scale_update,
     path_pitch,
 )
-from fw_offboard.jit import kernel, py_max, py_min
+from fw_offboard.jit import inlined_kernel, kernel, py_max, py_min
 from fw_offboard.law import air_body_of, law_kernel
 from fw_offboard.records import Phase
 from fw_offboard.reference import (
@@ -72,7 +72,7 @@ FLARE_FLOOR_MARGIN_MPS = 0.05
 MAINS_ON_SINK_MPS = 0.05
 
 
-@kernel
+@inlined_kernel
 def _update_takeoff_power(mem, st, seen, K, A):
     """Take-off power from near the lift-off until the filtered altitude confirms it; then
     the speed reference restarts from the measured airspeed, so the law takes over without
@@ -95,7 +95,7 @@ def _update_takeoff_power(mem, st, seen, K, A):
         mem[Mem.TAKEOFF_POWER] = 0.0
 
 
-@kernel
+@inlined_kernel
 def _phase_speed(phase, K):
     """Each phase's nominal speed target."""
     if phase == Phase.TAXI:
@@ -111,7 +111,7 @@ def _phase_speed(phase, K):
     return 0.0
 
 
-@kernel
+@inlined_kernel
 def _speed_target(mem, K, A):
     """(target, accel limit, decel limit) for the current phase."""
     phase = int(mem[Mem.PHASE])
@@ -156,7 +156,7 @@ def _speed_target(mem, K, A):
     return target, K[Konst.ACCEL_MAX], decel
 
 
-@kernel
+@inlined_kernel
 def _nose_down(phase):
     """Phases with the nose on the runway and thrust to idle or the law's roll-out."""
     return (
@@ -169,7 +169,7 @@ def _nose_down(phase):
     )
 
 
-@kernel
+@inlined_kernel
 def _pitch_command(mem, st, dt_s, K, A, R):
     phase = int(mem[Mem.PHASE])
     if phase == Phase.TOUCHDOWN and mem[Mem.TD_HOLD_HAS] > 0.0:
@@ -234,7 +234,7 @@ def _pitch_command(mem, st, dt_s, K, A, R):
     return theta
 
 
-@kernel
+@inlined_kernel
 def _seen(mem, st, dt_s, K):
     """The decision filter's view of ``st``: (x, alt, ground speed, climb rate, airspeed)."""
     alt, gs, climb, airspeed = st[ST_ALT], st[ST_GS], st[ST_CLIMB], st[ST_AS]
@@ -258,7 +258,7 @@ def _seen(mem, st, dt_s, K):
     return st[ST_X], alt, gs, climb, airspeed
 
 
-@kernel
+@inlined_kernel
 def _gust_meter(mem, st, seen, dt_s, K):
     airspeed = seen[4]
     w = measured_updraft_of(seen[3], st[ST_PITCH], st[ST_ALPHA], airspeed)
@@ -280,7 +280,7 @@ def _gust_meter(mem, st, seen, dt_s, K):
     mem[Mem.GM_TIME], mem[Mem.GM_MV], mem[Mem.GM_MW], mem[Mem.GM_VV], mem[Mem.GM_VW] = out
 
 
-@kernel
+@inlined_kernel
 def controller_step(mem, st, K, A, G, R, L, chk):
     """One control step at measured state ``st`` (:func:`state_tuple`), updating ``mem``.
 

@@ -42,7 +42,7 @@ from fw_offboard.guidance import (
     glide_plan,
     speed_factor_of,
 )
-from fw_offboard.jit import kernel, py_max, py_min
+from fw_offboard.jit import inlined_kernel, py_max, py_min
 from fw_offboard.phases import next_phase_of
 from fw_offboard.records import Phase
 
@@ -51,7 +51,7 @@ from fw_offboard.records import Phase
 FLARE_MIN_GROUND_SPEED_MPS = 1.0
 
 
-@kernel
+@inlined_kernel
 def path_of(mem):
     p = Mem.PATH
     return (
@@ -66,12 +66,12 @@ def path_of(mem):
     )
 
 
-@kernel
+@inlined_kernel
 def lift_speed_factor(mem, K):
     return speed_factor_of(mem[Mem.LIFT_SCALE], K[Konst.LIFT_SCALE_MAX])
 
 
-@kernel
+@inlined_kernel
 def plan_approach(mem, x, alt, K):
     # the flare's slope at touchdown is the design sink over the ground speed then: in a
     # headwind (measured now) less than the airspeed
@@ -94,7 +94,7 @@ def plan_approach(mem, x, alt, K):
     mem[Mem.HAS_PATH] = 1.0
 
 
-@kernel
+@inlined_kernel
 def controller_start(mem, st, K):
     """Fill ``mem`` for a controller that starts at measured state ``st`` (a kernel)."""
     mem[:] = 0.0
@@ -113,7 +113,7 @@ def controller_start(mem, st, K):
         plan_approach(mem, st[ST_X], st[ST_ALT], K)
 
 
-@kernel
+@inlined_kernel
 def controller_done(mem, K):
     """True when the scenario has ended: stopped, the take-off hold is over, or the approach
     was abandoned and the aircraft has held for the hold time (a kernel)."""
@@ -126,12 +126,12 @@ def controller_done(mem, K):
     return phase == Phase.STOPPED
 
 
-@kernel
+@inlined_kernel
 def sigma_vertical(mem, K):
     return unbiased_sigma(mem[Mem.GM_VW], mem[Mem.GM_TIME], K[Konst.GUST_VAR_TAU])
 
 
-@kernel
+@inlined_kernel
 def _why(mem, kind, code, a, b, c):
     mem[Mem.DECISIONS] += 1.0
     mem[Mem.WHY_KIND] = kind
@@ -141,17 +141,17 @@ def _why(mem, kind, code, a, b, c):
     mem[Mem.WHY_C] = c
 
 
-@kernel
+@inlined_kernel
 def _rolling(phase):
     return phase == Phase.TAXI or phase == Phase.ACCELERATION or phase == Phase.ROTATION
 
 
-@kernel
+@inlined_kernel
 def _approach(phase):
     return phase == Phase.APPROACH or phase == Phase.FLARE
 
 
-@kernel
+@inlined_kernel
 def decide(mem, st, seen, dt_s, K, A, L, chk):
     """The next phase: the nominal machine, then the safety decisions over it."""
     phase = int(mem[Mem.PHASE])
@@ -237,7 +237,7 @@ def decide(mem, st, seen, dt_s, K, A, L, chk):
     return new
 
 
-@kernel
+@inlined_kernel
 def enter(mem, phase, st, K):
     mem[Mem.PHASE] = phase
     mem[Mem.PHASE_TIME] = 0.0

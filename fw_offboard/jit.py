@@ -152,6 +152,23 @@ def kernel(fn: F) -> F:
     return cast(F, numba.njit(cache=True, nogil=True)(fn))
 
 
+def inlined_kernel(fn: F) -> F:
+    """A :func:`kernel` that is compiled into each kernel calling it (numba's
+    ``inline="always"``), for the parts of the compiled step that are handed its arrays.
+
+    A call to a compiled kernel counts a reference in and out (two atomic operations) for
+    each array it is given; the step's glue (the controller's phases and decisions on its
+    memory, the plant host's state, the link's queues, the measurement's ring, the summary's
+    figures) hands arrays to its parts dozens of times a step. Inlined, those calls and
+    their counts are gone: the same arithmetic in the same order, so the same numbers, and
+    the compiled mission takes about a quarter less time a step. The price is compile time:
+    the mission's kernel compiles in about 35-40 s instead of 20-35 s on this machine, once
+    per source tree; the single flight's kernels, called from Python, compile as before.
+    Called from Python, an inlined kernel is an ordinary one.
+    """
+    return cast(F, numba.njit(cache=True, nogil=True, inline="always")(fn))
+
+
 @kernel
 def py_max(a: float, b: float) -> float:
     """Python's ``max(a, b)`` of two floats, in a kernel: ``a`` unless ``b`` is greater (so

@@ -8,7 +8,7 @@ from __future__ import annotations
 from enum import IntEnum
 
 from fw_offboard.airframe import stalled_of
-from fw_offboard.jit import kernel, py_max
+from fw_offboard.jit import inlined_kernel, py_max
 from fw_offboard.records import Phase
 
 #: Without phases (plant side): airborne above this height arms the landing touchdown, m.
@@ -43,7 +43,7 @@ class Acc(IntEnum):
 ACC_SIZE = 15
 
 
-@kernel
+@inlined_kernel
 def observe_of(
     acc,
     t_us,

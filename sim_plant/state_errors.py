@@ -40,7 +40,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from fw_offboard.config import Sensors
-from fw_offboard.jit import kernel, py_max, py_min
+from fw_offboard.jit import inlined_kernel, py_max, py_min
 from sim_plant.dynamics import Forces, PlantState
 
 if typing.TYPE_CHECKING:
@@ -81,14 +81,14 @@ def body_velocity(
     return body_velocity_of(ground_speed_mps, climb_rate_mps, pitch_rad)  # type: ignore[no-any-return]
 
 
-@kernel
+@inlined_kernel
 def body_velocity_of(ground_speed_mps: float, climb_rate_mps: float, pitch_rad: float):  # type: ignore[no-untyped-def]
     """:func:`body_velocity` (a kernel)."""
     c, s = math.cos(pitch_rad), math.sin(pitch_rad)
     return ground_speed_mps * c + climb_rate_mps * s, ground_speed_mps * s - climb_rate_mps * c
 
 
-@kernel
+@inlined_kernel
 def noisy_of(alt, pitch, q, airspeed, alpha, climb, gs, e_h, e_gs, e_v, e_th, e_q, e_c):  # type: ignore[no-untyped-def]
     """:meth:`StateErrors.noise` on scalars: the truth's altitude, pitch, q, airspeed,
     alpha, climb rate and ground speed with one draw of the errors on them, as (alt, u, w,
@@ -106,7 +106,7 @@ def noisy_of(alt, pitch, q, airspeed, alpha, climb, gs, e_h, e_gs, e_v, e_th, e_
     return alt + e_h, u, w, pitch_m, q + e_q, v, pitch_m - gamma_m, climb_m, gs_m
 
 
-@kernel
+@inlined_kernel
 def keep_of(ring, hc, o, t_us, latency_us):  # type: ignore[no-untyped-def]
     """Keep a truth of time ``t_us`` in the latency ring: its row (the caller writes the
     truth there), or :data:`KEPT_ALREADY` / :data:`RING_FULL` (nothing changed).
@@ -133,7 +133,7 @@ def keep_of(ring, hc, o, t_us, latency_us):  # type: ignore[no-untyped-def]
     return r
 
 
-@kernel
+@inlined_kernel
 def delayed_row_of(ring, hc, o, t_us, latency_us):  # type: ignore[no-untyped-def]
     """The ring's row (:func:`keep_of`) of the newest truth at or before
     ``t_us - latency_us``; the first kept when none is that old."""

@@ -41,13 +41,13 @@ def test_a_terminal_is_told_of_the_first_compile_and_a_pipe_is_not():
     from fw_offboard.controller import warm_up
 
     warm_up()  # compiled (or loaded) now: in the cache
-    assert kernels_cached("controller_core.controller_step")
+    assert kernels_cached("controller_core.controller_step_values")
     assert not kernels_cached("controller_core.no_such_kernel")
     term = _Terminal()
     assert note_compile("controller_core.no_such_kernel", term)
     assert term.getvalue() == f"fw-offboard: {COMPILE_NOTE}\n"
     quiet = _Terminal()
-    assert not note_compile("controller_core.controller_step", quiet) and not quiet.getvalue()
+    assert not note_compile("controller_core.controller_step_values", quiet) and not quiet.getvalue()
     pipe = io.StringIO()  # not a terminal: logs and pipes stay clean
     assert not note_compile("controller_core.no_such_kernel", pipe) and not pipe.getvalue()
 

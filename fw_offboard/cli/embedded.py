@@ -108,7 +108,7 @@ def fly_embedded(cfg: Config, out: Path, plots: bool) -> tuple[RunSummary, str |
         figures = (
             stack.enter_context(closing(FigureWorker())) if plots and log is not None else None
         )
-        note_compile("controller_core.controller_step")
+        note_compile("controller_core.controller_step_values")
         bar = ProgressBar()
         try:
             result = run(cfg, with_faults(EmbeddedLink(cfg), cfg), log, progress=bar)

@@ -15,7 +15,7 @@ import numpy as np
 
 from fw_offboard.airframe import truth_of
 from fw_offboard.config import Config
-from fw_offboard.jit import kernel
+from fw_offboard.jit import inlined_kernel
 from fw_offboard.links.embedded import kept_tau_of
 from sim_plant.dynamics_core import advance_kernel, forces_kernel
 from sim_plant.observe import initial_plant_state
@@ -42,7 +42,7 @@ H_SIZE = H_M_COUNT + 1
 D_T, D_STATE, D_F, D_SIZE = 0, 1, 8, 17
 
 
-@kernel
+@inlined_kernel
 def record_contact(contacts, run_acc, kind, ts, x, airspeed, pitch, sink):
     """Plant._note: one contact event kept (``False``: ``contacts`` is full)."""
     n = int(run_acc[RA_N_CONTACTS])
@@ -54,13 +54,13 @@ def record_contact(contacts, run_acc, kind, ts, x, airspeed, pitch, sink):
     return True
 
 
-@kernel
+@inlined_kernel
 def host_state_of(pl):
     """The plant's state tuple (:func:`~sim_plant.dynamics_core.advance_kernel`'s) in ``pl``."""
     return (pl[H_X], pl[H_ALT], pl[H_U], pl[H_W], pl[H_PITCH], pl[H_Q], pl[H_GROUND] > 0.0)
 
 
-@kernel
+@inlined_kernel
 def plant_step_of(pl, thrust, tau, with_forces, P, T, W, rng, contacts, run_acc):
     """Plant.step: the wind of the step (its four turbulence normals drawn from ``rng`` as
     WindField draws them), the dynamics, the contact events, the time."""
@@ -92,7 +92,7 @@ def plant_step_of(pl, thrust, tau, with_forces, P, T, W, rng, contacts, run_acc)
     return True
 
 
-@kernel
+@inlined_kernel
 def push_of(pl, delayed, latency_us):
     """StateErrors.push of the truth now (a time already kept is ignored); False when the
     latency ring is full."""
@@ -107,7 +107,7 @@ def push_of(pl, delayed, latency_us):
     return True
 
 
-@kernel
+@inlined_kernel
 def measure_of(pl, S, delayed, rng):
     """EmbeddedLink.receive: the state now as measured (StateErrors.measure, its noise drawn
     from ``rng``), as a state tuple; ``ok`` False when the latency buffer ran out."""
@@ -149,13 +149,13 @@ def measure_of(pl, S, delayed, rng):
     return ok, (now, x, alt, gs, climb, u, pitch, q, airspeed, alpha, ground)
 
 
-@kernel
+@inlined_kernel
 def kept_inputs_of(pl, cmd, E, dt_s):
     """EmbeddedLink._kept_inputs: what PX4's loops make of a kept setpoint now."""
     return cmd[1], kept_tau_of(pl[H_PITCH], pl[H_Q], cmd[3], cmd[4], E, dt_s)
 
 
-@kernel
+@inlined_kernel
 def period_of(pl, follow, cmd, thrust, tau, P, T, S, E, W, rng, delayed, contacts, run_acc):
     """One control period on the embedded link: ``_apply`` (the inputs given) or ``_follow``
     (a kept command, through PX4's loops). Returns (ok, the record's alpha)."""

@@ -26,7 +26,7 @@ from fw_offboard.config import (
     trigger_time_s,
 )
 from fw_offboard.controller_tables import ST_ALT, ST_AS, ST_CLIMB, ST_GROUND, ST_T
-from fw_offboard.jit import kernel
+from fw_offboard.jit import inlined_kernel
 
 # One link direction (``chan`` rows): Gilbert state, next sequence number, last taken, queued.
 C_BAD, C_SEQ, C_LAST, C_N, C_SIZE = range(5)
@@ -63,7 +63,7 @@ def faults_on(f: LinkFaults) -> bool:
     return f.loss_prob > 0 or f.burst_loss_prob > 0 or f.latency_s > 0 or f.jitter_s > 0 or outage
 
 
-@kernel
+@inlined_kernel
 def draws_of(rngs, d, F):
     """A message's draws in direction ``d`` (from ``rngs[3 d:3 d + 3]``: loss, burst, jitter),
     each only when its fault is on: (u_loss, u_burst, jitter s)."""
@@ -73,7 +73,7 @@ def draws_of(rngs, d, F):
     return u_loss, u_burst, jitter_s
 
 
-@kernel
+@inlined_kernel
 def offer_of(chan, q, d, now, msg, outage, F, u_loss, u_burst, jitter_s):
     """Send ``msg`` (a tuple of floats, kept in its queue row) in direction
     ``d`` at ``now`` with the message's draws: the Gilbert chain stepped, then on its way
@@ -104,7 +104,7 @@ def offer_of(chan, q, d, now, msg, outage, F, u_loss, u_burst, jitter_s):
     return SENT
 
 
-@kernel
+@inlined_kernel
 def take_of(chan, q, d, now):
     """The newest message of direction ``d`` arrived by ``now`` and newer than the last one
     taken: (its queue row, moved to the end, or -1; how many arrived messages were dropped as
@@ -134,7 +134,7 @@ def take_of(chan, q, d, now):
     return kept, arrived - 1
 
 
-@kernel
+@inlined_kernel
 def pass_through_of(chan, d):
     """A message of direction ``d`` that gets through at once, whatever the faults (the
     first state): taken, and its sequence number used."""
@@ -142,7 +142,7 @@ def pass_through_of(chan, d):
     chan[d, C_SEQ] += 1.0
 
 
-@kernel
+@inlined_kernel
 def outage_now_of(lk, chan, F):
     """Whether the link is in its outage at the link time ``lk[L_NOW]``; as one starts, what
     is on its way in both directions is lost (``chan``'s queues emptied)."""
@@ -155,7 +155,7 @@ def outage_now_of(lk, chan, F):
     return on
 
 
-@kernel
+@inlined_kernel
 def watch_of(lk, st, code, at_us, height_m, vr_mps):
     """The trigger watch (:func:`watch_numbers`' ``code, at_us, height_m, vr_mps``) given the
     next measured state ``st`` (a
