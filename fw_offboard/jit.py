@@ -162,7 +162,7 @@ def inlined_kernel(fn: F) -> F:
     figures) hands arrays to its parts dozens of times a step. Inlined, those calls and
     their counts are gone: the same arithmetic in the same order, so the same numbers, and
     the compiled mission takes about a quarter less time a step. The price is compile time:
-    the mission's kernel compiles in about 35-40 s instead of 20-35 s on this machine, once
+    the mission's kernel compiles in about 35-45 s instead of 20-35 s on this machine, once
     per source tree; the single flight's kernels, called from Python, compile as before.
     Called from Python, an inlined kernel is an ordinary one.
     """

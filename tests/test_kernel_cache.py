@@ -47,7 +47,8 @@ def test_a_terminal_is_told_of_the_first_compile_and_a_pipe_is_not():
     assert note_compile("controller_core.no_such_kernel", term)
     assert term.getvalue() == f"fw-offboard: {COMPILE_NOTE}\n"
     quiet = _Terminal()
-    assert not note_compile("controller_core.controller_step_values", quiet) and not quiet.getvalue()
+    assert not note_compile("controller_core.controller_step_values", quiet)
+    assert not quiet.getvalue()
     pipe = io.StringIO()  # not a terminal: logs and pipes stay clean
     assert not note_compile("controller_core.no_such_kernel", pipe) and not pipe.getvalue()
 

@@ -67,7 +67,7 @@ class ProgressBar:
 
 
 #: What the first flight after an install or an edit waits for (``docs/model.md``).
-COMPILE_NOTE = "compiling the numeric kernels for these sources (once, 20-40 s) ..."
+COMPILE_NOTE = "compiling the numeric kernels for these sources (once, 20-45 s) ..."
 
 
 def note_compile(kernel_name: str, stream: TextIO | None = None) -> bool:
