@@ -91,7 +91,7 @@ _NON_NEGATIVE = {
         "derotate_pitch_accel_max_radps2 rollout_rate_sp_max_radps"
     ),
     "scenario": "hold_time_s glide_intercept_m",
-    "environment": "w20_mps",
+    "environment": "w20_mps updraft_fade_m",
     "truth": "mu_roll cd0 post_stall_slope_per_rad",
     "sensors": (
         "noise_scale alt_sigma_m speed_sigma_mps airspeed_sigma_mps pitch_sigma_rad "

@@ -72,6 +72,11 @@ class Environment:
     #: "pass": up and back down again (a full 1-cosine); "hold": builds up and stays.
     gust_shape: Literal["pass", "hold"] = "pass"
     gust_at: Trigger = Trigger("")
+    #: Below this height the vertical air velocity (turbulence w_g and q_g, the vertical
+    #: gust) fades linearly to 0 at the runway, which lets no air through; 0 (the default)
+    #: keeps MIL-F-8785C's model as ``real-air.md`` gives it, at full strength down to the
+    #: runway and on it (``docs/model.md``, "Assumptions").
+    updraft_fade_m: float = 0.0
 
 
 @dataclass(frozen=True, slots=True)

@@ -13,6 +13,10 @@ gust q_g, held constant over one physics step.
   ``(v/2)(1 - cos(pi t / d))`` over 2 d and then nothing; "hold" builds up over d and stays.
   It starts at ``environment.gust_at``: a time, or an event the plant sees (descending
   through 5 m, through the flare height or half of it; rotation speed on the ground).
+- Optionally (``environment.updraft_fade_m`` > 0) the vertical air (w_g, q_g and the vertical
+  gust) fades linearly to 0 at the runway below that height. MIL-F-8785C is a model of the
+  air an aircraft flies through: it holds its scales at their 10 ft values below 10 ft and
+  says nothing of the surface, where the ground lets no air through. Off by default.
 """
 
 from __future__ import annotations
@@ -23,7 +27,7 @@ import numpy as np
 
 from fw_offboard.airframe import stall_speed_mps
 from fw_offboard.config import Airframe, Config, Environment, trigger_height_m, trigger_time_s
-from fw_offboard.jit import kernel, py_max
+from fw_offboard.jit import kernel, py_max, py_min
 from sim_plant.constants import FT_M
 from sim_plant.dryden import Dryden, dryden_advance
 from sim_plant.dynamics import WindSample
@@ -47,9 +51,10 @@ WS_SIZE = 9
 GUST_NONE, GUST_ROTATION, GUST_HEIGHT = 0, 1, 2
 # The wind's numbers (``W``, :func:`wind_numbers`): the headwind at 20 ft, log profile on,
 # turbulence on, span, gust on, the gust's start event (``GUST_*``), its height, the
-# rotation speed, the gust's length, hold shape, vertical and horizontal amplitudes.
+# rotation speed, the gust's length, hold shape, vertical and horizontal amplitudes, the
+# height of the vertical air's fade to the runway (0: none).
 W_HEAD, W_LOG, W_TURB, W_SPAN, W_GUST, W_EVENT, W_EVENT_ALT, W_VR = range(8)
-W_GUST_S, W_HOLD, W_GUST_UP, W_GUST_HEAD, W_SIZE = range(8, 13)
+W_GUST_S, W_HOLD, W_GUST_UP, W_GUST_HEAD, W_FADE, W_SIZE = range(8, 14)
 #: Four standard normals for a step without turbulence (not read).
 NO_NORMALS = (0.0, 0.0, 0.0, 0.0)
 
@@ -112,6 +117,7 @@ def wind_numbers(cfg: Config, airframe: Airframe) -> tuple[float, ...]:
         1.0 if env.gust_shape == "hold" else 0.0,
         env.gust_vertical_mps,
         env.gust_horizontal_mps,
+        env.updraft_fade_m,
     )
 
 
@@ -149,8 +155,9 @@ def wind_start(cfg: Config, airframe: Airframe, rng: np.random.Generator) -> np.
 def wind_of(st, o, t_s, alt, on_ground, airspeed, dt_s, W, z):  # type: ignore[no-untyped-def]
     """The wind of one physics step starting at ``t_s``: (headwind, updraft, q_g), in this
     order: the mean profile, the turbulence (advanced by ``dt_s`` with the four standard
-    normals ``z``), the gust (armed by its event). ``st[o:o + WS_SIZE]`` is the wind's
-    state, updated; ``W`` the wind's numbers (:func:`wind_numbers`)."""
+    normals ``z``), the gust (armed by its event), then the vertical air's fade near the
+    runway when it is on. ``st[o:o + WS_SIZE]`` is the wind's state, updated; ``W`` the
+    wind's numbers (:func:`wind_numbers`)."""
     head = mean_headwind_of(W[W_HEAD], W[W_LOG] > 0.0, alt)
     up = 0.0
     q_g = 0.0
@@ -191,6 +198,10 @@ def wind_of(st, o, t_s, alt, on_ground, airspeed, dt_s, W, z):  # type: ignore[n
             head += g * W[W_GUST_HEAD]
             up += g * W[W_GUST_UP]
     st[o + WS_G_HAS_ALT], st[o + WS_G_ALT] = 1.0, alt
+    if W[W_FADE] > 0.0:  # the runway lets no air through
+        fade = py_min(py_max(alt / W[W_FADE], 0.0), 1.0)
+        up *= fade
+        q_g *= fade
     return head, up, q_g
 
 

@@ -151,6 +151,38 @@ def test_the_wind_fields_turbulence_is_the_one_draw_per_step_stream():
         assert got.headwind_mps == mean_headwind_mps(cfg.environment, alt) - float(ug[0])
 
 
+def test_the_vertical_air_fades_to_the_runway_below_its_height_and_nothing_else_changes():
+    # environment.updraft_fade_m: w_g, q_g and the vertical gust times min(h / fade, 1), the
+    # turbulence's own state and the headwind untouched; the default (0) is MIL as given
+    from fw_offboard.airframe import truth_of
+    from fw_offboard.config import ConfigError
+    from sim_plant.wind import WindField
+
+    base = ["environment.turbulence=dryden", "environment.w20_mps=2"]
+    base += ["environment.gust_vertical_mps=0.4", "environment.gust_shape=hold"]
+    base += ["environment.gust_at=0.5"]
+    plain = load_config(sets=base)
+    faded = load_config(sets=[*base, "environment.updraft_fade_m=0.5"])
+    af = truth_of(plain.airframe, plain.truth)
+    a, b = WindField(plain, af), WindField(faded, af)
+    seen = set()
+    for i in range(400):  # from 2 m down to the runway and 100 steps on it
+        alt = max(2.0 - 0.0067 * i, 0.0)
+        got_a = a.sample(0.01 * i, alt, alt == 0.0, 5.5, 0.01)
+        got_b = b.sample(0.01 * i, alt, alt == 0.0, 5.5, 0.01)
+        fade = min(alt / 0.5, 1.0)
+        assert got_b.headwind_mps == got_a.headwind_mps
+        assert got_b.updraft_mps == got_a.updraft_mps * fade
+        assert got_b.q_gust_radps == got_a.q_gust_radps * fade
+        seen.add("above" if fade == 1.0 else "fading" if fade > 0.0 else "runway")
+        if fade == 0.0:
+            assert got_b.updraft_mps == 0.0 and abs(got_a.updraft_mps) > 0.0
+    assert seen == {"above", "fading", "runway"}
+    assert plain.environment.updraft_fade_m == 0.0
+    with pytest.raises(ConfigError, match="updraft_fade_m"):
+        load_config(sets=["environment.updraft_fade_m=-0.1"])
+
+
 def _lyapunov(t_w: float, t_q: float) -> np.ndarray:
     """The w/q filter's stationary covariance solved numerically (A P + P A' + B B' = 0 as
     one linear system), independent of the closed form the filter uses."""
