@@ -54,7 +54,7 @@ GUST_NONE, GUST_ROTATION, GUST_HEIGHT = 0, 1, 2
 # rotation speed, the gust's length, hold shape, vertical and horizontal amplitudes, the
 # height of the vertical air's fade to the runway (0: none).
 W_HEAD, W_LOG, W_TURB, W_SPAN, W_GUST, W_EVENT, W_EVENT_ALT, W_VR = range(8)
-W_GUST_S, W_HOLD, W_GUST_UP, W_GUST_HEAD, W_FADE, W_SIZE = range(8, 14)
+W_GUST_S, W_HOLD, W_GUST_UP, W_GUST_HEAD, W_FADE = range(8, 13)
 #: Four standard normals for a step without turbulence (not read).
 NO_NORMALS = (0.0, 0.0, 0.0, 0.0)
 
