@@ -12,6 +12,7 @@ from __future__ import annotations
 import difflib
 import functools
 import math
+import operator
 import tomllib
 import types
 import typing
@@ -108,29 +109,46 @@ _NON_NEGATIVE = {
 _PROBABILITIES = {"link": "loss_prob burst_loss_prob"}
 
 
-def validate(cfg: Config) -> Config:
-    """Check every value of ``cfg``; return it unchanged or raise :class:`ConfigError`."""
-    for section in fields(cfg):
-        sub = getattr(cfg, section.name)
-        for f in fields(sub):
-            value = getattr(sub, f.name)
-            if isinstance(value, float) and not math.isfinite(value):
-                raise ConfigError(f"{section.name}.{f.name}: must be finite, got {value}")
+#: Each config section's field names and a getter of all its values, by class.
+_SECTION_FIELDS: dict[type, tuple[tuple[str, ...], Any]] = {}
 
+
+def _named_values(section: Any) -> zip[tuple[str, Any]]:
+    """A config section's (name, value) pairs, in field order (the names looked up once per
+    class: a campaign validates a config a run)."""
+    cls = type(section)
+    known = _SECTION_FIELDS.get(cls)
+    if known is None:
+        names = tuple(f.name for f in fields(section))
+        known = _SECTION_FIELDS[cls] = (names, operator.attrgetter(*names))
+    names, getter = known
+    values = getter(section) if len(names) > 1 else (getter(section),)
+    return zip(names, values, strict=True)
+
+
+#: The ranged keys of the tables above, split once: (section, name, rule, check).
+_RANGED = tuple(
+    (section, name, rule, ok)
     for table, rule, ok in (
         (_POSITIVE, "must be > 0", lambda v: v > 0),
         (_NON_NEGATIVE, "must be >= 0", lambda v: v >= 0),
-    ):
-        for section_name, names in table.items():
-            for name in names.split():
-                value = getattr(getattr(cfg, section_name), name)
-                if value is not None and not ok(value):
-                    raise ConfigError(f"{section_name}.{name}: {rule}, got {value}")
-    for section_name, names in _PROBABILITIES.items():
-        for name in names.split():
-            value = getattr(getattr(cfg, section_name), name)
-            if not value < 1.0:
-                raise ConfigError(f"{section_name}.{name}: must be in [0, 1), got {value}")
+        (_PROBABILITIES, "must be in [0, 1)", lambda v: v < 1.0),
+    )
+    for section, names in table.items()
+    for name in names.split()
+)
+
+
+def validate(cfg: Config) -> Config:
+    """Check every value of ``cfg``; return it unchanged or raise :class:`ConfigError`."""
+    for section_name, sub in _named_values(cfg):
+        for name, value in _named_values(sub):
+            if isinstance(value, float) and not math.isfinite(value):
+                raise ConfigError(f"{section_name}.{name}: must be finite, got {value}")
+    for section_name, name, rule, ok in _RANGED:
+        value = getattr(getattr(cfg, section_name), name)
+        if value is not None and not ok(value):
+            raise ConfigError(f"{section_name}.{name}: {rule}, got {value}")
     if cfg.link.burst_length_mean < 1.0:
         raise ConfigError(
             f"link.burst_length_mean: must be >= 1 message, got {cfg.link.burst_length_mean}"

@@ -148,6 +148,26 @@ def delayed_row_of(ring, hc, o, t_us, latency_us):  # type: ignore[no-untyped-de
     return best
 
 
+def error_numbers(sensors: Sensors) -> tuple[int, tuple[float, ...]]:
+    """The latency in us and the six sigmas, ``noise_scale`` applied (a negative scale is
+    none), in the order the noise is drawn.
+
+    Parameters
+    ----------
+    sensors
+        The ``[sensors]`` section.
+    """
+    k = max(sensors.noise_scale, 0.0)
+    return round(sensors.latency_s * 1e6), (
+        sensors.alt_sigma_m * k,
+        sensors.speed_sigma_mps * k,
+        sensors.airspeed_sigma_mps * k,
+        sensors.pitch_sigma_rad * k,
+        sensors.q_sigma_radps * k,
+        sensors.climb_rate_sigma_mps * k,
+    )
+
+
 class StateErrors:
     """Noise and latency of the measured state, seeded (see the module notes).
 
@@ -162,18 +182,8 @@ class StateErrors:
 
     def __init__(self, sensors: Sensors) -> None:
         self.sensors = sensors
-        self.latency_us = round(sensors.latency_s * 1e6)
-        k = sensors.noise_scale
-        self.sigmas = np.array(
-            [
-                sensors.alt_sigma_m,
-                sensors.speed_sigma_mps,
-                sensors.airspeed_sigma_mps,
-                sensors.pitch_sigma_rad,
-                sensors.q_sigma_radps,
-                sensors.climb_rate_sigma_mps,
-            ]
-        ) * max(k, 0.0)
+        self.latency_us, sigmas = error_numbers(sensors)
+        self.sigmas = np.array(sigmas)
         self._rng = np.random.default_rng(sensors.seed)
         # the latency ring (keep_of): times, first row and count; the truths by row
         self._ring = np.zeros((RING_ROWS, 1))

@@ -19,7 +19,7 @@ from fw_offboard.jit import inlined_kernel
 from fw_offboard.links.embedded import kept_tau_of
 from sim_plant.dynamics_core import advance_kernel, forces_kernel
 from sim_plant.observe import initial_plant_state
-from sim_plant.state_errors import RING_FULL, StateErrors, delayed_row_of, keep_of, noisy_of
+from sim_plant.state_errors import RING_FULL, delayed_row_of, error_numbers, keep_of, noisy_of
 from sim_plant.wind import NO_NORMALS, W_TURB, WS_SIZE, wind_numbers, wind_of, wind_start
 
 # The run's own figures (``run_acc``); the summary's are SummaryBuilder's (``acc``).
@@ -180,12 +180,13 @@ def period_of(pl, follow, cmd, thrust, tau, P, T, S, E, W, rng, delayed, contact
 def sensor_numbers(cfg: Config) -> tuple[float, ...]:
     """The sensor errors' numbers for :func:`measure_of` (``S``): active, noisy, latency
     us, the six sigmas."""
-    errors = StateErrors(cfg.sensors)
+    latency_us, sigmas = error_numbers(cfg.sensors)
+    noisy = any(v > 0.0 for v in sigmas)  # as StateErrors.noisy and .active
     return (
-        1.0 if errors.active else 0.0,
-        1.0 if errors.noisy else 0.0,
-        float(errors.latency_us),
-        *(float(v) for v in errors.sigmas),
+        1.0 if noisy or latency_us > 0 else 0.0,
+        1.0 if noisy else 0.0,
+        float(latency_us),
+        *sigmas,
     )
 
 
