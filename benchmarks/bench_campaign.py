@@ -2,9 +2,10 @@
 
 A campaign of N demo missions (airframe mismatch, mean wind and Dryden turbulence with a seed
 per run) runs on the local process pool; the same missions' first few are flown one by one
-in this process (the scalar loop). Reported: runs/s, aggregate x real time, peak memory
-(this process and the worker processes, ``resource.getrusage``), the per-core ratio to the
-scalar loop, and with ``--scaling`` the same for N = 1, 100, 1000.
+in this process (the scalar loop), before the campaign and again after it. Reported: runs/s,
+aggregate x real time, peak memory (this process and the worker processes,
+``resource.getrusage``), the per-core ratio to the scalar loop (against both samples
+together, and against each), and with ``--scaling`` the same for N = 1, 100, 1000.
 
 The campaign flies these missions through the compiled mission
 (``fw_offboard.links.embedded_batch``: no sensor errors, no link faults here); the scalar
@@ -96,18 +97,26 @@ def main() -> int:
     scalar(1)
     warm = time.perf_counter() - t0
     print(f"  warm-up (one mission, compiles the kernels if not cached): {warm:.1f} s")
-    ref = scalar(args.sample)
-    print(_line("scalar loop (1 core)", ref))
+    before = scalar(args.sample)
+    print(_line("scalar loop (1 core)", before))
     with tempfile.TemporaryDirectory() as d:
         tmp = Path(d)
         sizes = sorted({1, 100, 1000, 10_000, args.n}) if args.scaling else [args.n]
         results = {n: campaign(n, args.workers, tmp) for n in sizes}
+    # the scalar loop again: this machine's speed drifts over the minutes a campaign takes
+    after = scalar(args.sample)
     for n in sizes:
         print(_line("campaign", results[n]))
+    print(_line("scalar loop again (1 core)", after))
     main_r = results[args.n]
-    per_core = main_r["runs_per_s"] / args.workers / ref["runs_per_s"]
+    ref_rate = 2.0 / (1.0 / before["runs_per_s"] + 1.0 / after["runs_per_s"])  # both samples
+    per_core = main_r["runs_per_s"] / args.workers / ref_rate
+    lo, hi = sorted(main_r["runs_per_s"] / args.workers / r["runs_per_s"] for r in (before, after))
     me, kids = _peak_mb()
-    print(f"  per core vs the scalar loop: {per_core:.2f}x  (issue 10 asks >= 50x)")
+    print(
+        f"  per core vs the scalar loop: {per_core:.2f}x  ({lo:.2f}x-{hi:.2f}x against the "
+        "samples before and after; issue 10 asks >= 50x)"
+    )
     print(
         f"  10,000 missions at this rate: {TARGET_N / main_r['runs_per_s']:.0f} s "
         f"(issue 10 asks <= {TARGET_S:.0f} s, >= 8000x real time in aggregate)"
