@@ -148,9 +148,28 @@ def delayed_row_of(ring, hc, o, t_us, latency_us):  # type: ignore[no-untyped-de
     return best
 
 
-def error_numbers(sensors: Sensors) -> tuple[int, tuple[float, ...]]:
-    """The latency in us and the six sigmas, ``noise_scale`` applied (a negative scale is
-    none), in the order the noise is drawn.
+@dataclass(frozen=True, slots=True)
+class ErrorNumbers:
+    """The numbers of the ``[sensors]`` section the model runs on (:func:`error_numbers`)."""
+
+    #: The latency, whole microseconds.
+    latency_us: int
+    #: The six sigmas, ``noise_scale`` applied, in the order the noise is drawn.
+    sigmas: tuple[float, ...]
+
+    @property
+    def noisy(self) -> bool:
+        """Whether noise is added (``noise_scale > 0`` and some sigma > 0)."""
+        return any(v > 0.0 for v in self.sigmas)
+
+    @property
+    def active(self) -> bool:
+        """Whether the model changes anything (noise or latency on)."""
+        return self.noisy or self.latency_us > 0
+
+
+def error_numbers(sensors: Sensors) -> ErrorNumbers:
+    """The latency and the six sigmas of ``sensors`` (a negative ``noise_scale`` is none).
 
     Parameters
     ----------
@@ -158,13 +177,16 @@ def error_numbers(sensors: Sensors) -> tuple[int, tuple[float, ...]]:
         The ``[sensors]`` section.
     """
     k = max(sensors.noise_scale, 0.0)
-    return round(sensors.latency_s * 1e6), (
-        sensors.alt_sigma_m * k,
-        sensors.speed_sigma_mps * k,
-        sensors.airspeed_sigma_mps * k,
-        sensors.pitch_sigma_rad * k,
-        sensors.q_sigma_radps * k,
-        sensors.climb_rate_sigma_mps * k,
+    return ErrorNumbers(
+        round(sensors.latency_s * 1e6),
+        (
+            sensors.alt_sigma_m * k,
+            sensors.speed_sigma_mps * k,
+            sensors.airspeed_sigma_mps * k,
+            sensors.pitch_sigma_rad * k,
+            sensors.q_sigma_radps * k,
+            sensors.climb_rate_sigma_mps * k,
+        ),
     )
 
 
@@ -182,17 +204,18 @@ class StateErrors:
 
     def __init__(self, sensors: Sensors) -> None:
         self.sensors = sensors
-        self.latency_us, sigmas = error_numbers(sensors)
-        self.sigmas = np.array(sigmas)
+        numbers = error_numbers(sensors)
+        self.latency_us = numbers.latency_us
+        self.sigmas = np.array(numbers.sigmas)
         self._rng = np.random.default_rng(sensors.seed)
         # the latency ring (keep_of): times, first row and count; the truths by row
         self._ring = np.zeros((RING_ROWS, 1))
         self._hc = np.zeros(2)
         self._truths: list[Measurement | None] = [None] * RING_ROWS
-        #: Whether noise is added (``noise_scale > 0`` and some sigma > 0).
-        self.noisy = bool(np.any(self.sigmas > 0.0))
-        #: Whether the model changes anything (noise or latency on).
-        self.active = self.noisy or self.latency_us > 0
+        #: Whether noise is added (:attr:`ErrorNumbers.noisy`).
+        self.noisy = numbers.noisy
+        #: Whether the model changes anything (:attr:`ErrorNumbers.active`).
+        self.active = numbers.active
 
     def push(self, time_us: int, state: PlantState, forces: Forces) -> None:
         """Take the truth at ``time_us`` (a time already taken, or the model off: ignored)."""

@@ -180,14 +180,8 @@ def period_of(pl, follow, cmd, thrust, tau, P, T, S, E, W, rng, delayed, contact
 def sensor_numbers(cfg: Config) -> tuple[float, ...]:
     """The sensor errors' numbers for :func:`measure_of` (``S``): active, noisy, latency
     us, the six sigmas."""
-    latency_us, sigmas = error_numbers(cfg.sensors)
-    noisy = any(v > 0.0 for v in sigmas)  # as StateErrors.noisy and .active
-    return (
-        1.0 if noisy or latency_us > 0 else 0.0,
-        1.0 if noisy else 0.0,
-        float(latency_us),
-        *sigmas,
-    )
+    e = error_numbers(cfg.sensors)
+    return (1.0 if e.active else 0.0, 1.0 if e.noisy else 0.0, float(e.latency_us), *e.sigmas)
 
 
 def new_host(
