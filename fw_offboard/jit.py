@@ -149,7 +149,10 @@ def kernel_values(numbers: object) -> tuple[float, ...]:
 
 def kernel(fn: F) -> F:
     """Compile ``fn`` in nopython mode, cached on disk for these sources (module notes)."""
-    return cast(F, numba.njit(cache=True, nogil=True)(fn))
+    # _nrt stated: numba otherwise hands a caller's reference counting down to the kernels it
+    # compiles for it, and one compiled from an uncounted_kernel would lose its counts (and
+    # keep that, cached, for every later caller).
+    return cast(F, numba.njit(cache=True, nogil=True, _nrt=True)(fn))
 
 
 def inlined_kernel(fn: F) -> F:
@@ -166,7 +169,25 @@ def inlined_kernel(fn: F) -> F:
     per source tree; the single flight's kernels, called from Python, compile as before.
     Called from Python, an inlined kernel is an ordinary one.
     """
-    return cast(F, numba.njit(cache=True, nogil=True, inline="always")(fn))
+    return cast(F, numba.njit(cache=True, nogil=True, inline="always", _nrt=True)(fn))
+
+
+def uncounted_kernel(fn: F) -> F:
+    """A :func:`kernel` compiled without numba's reference counting (its runtime, NRT, off),
+    for a kernel that allocates nothing and is handed only arrays and generators that its
+    Python caller holds for the whole call: the compiled mission.
+
+    Numba counts a reference in and out, an atomic operation each, wherever an array or a
+    generator is bound anew and it cannot prove the pair redundant. In the compiled mission,
+    whose loop hands its arrays to dozens of inlined parts across branches, that was about 45
+    atomic operations a step and a quarter of its time. Every one is redundant there: the
+    caller's references keep each array alive until the kernel returns. Off, they are gone;
+    the arithmetic is unchanged, and so are the numbers. Such a kernel cannot allocate or
+    return an array (numba says "NRT required but not enabled" when it compiles), so a copy
+    is written element by element. Inlined kernels compile into it uncounted; the kernels it
+    calls keep their own counts (:func:`kernel`).
+    """
+    return cast(F, numba.njit(cache=True, nogil=True, _nrt=False)(fn))
 
 
 @kernel

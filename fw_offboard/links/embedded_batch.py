@@ -35,7 +35,7 @@ from fw_offboard.config import Config
 from fw_offboard.controller_core import controller_step
 from fw_offboard.controller_phase import controller_done, controller_start
 from fw_offboard.controller_tables import Mem, abort_words, new_memory, tables
-from fw_offboard.jit import kernel
+from fw_offboard.jit import uncounted_kernel
 from fw_offboard.links.embedded import EmbeddedLink, kept_loops
 from fw_offboard.links.embedded_core import (
     D_SIZE,
@@ -96,7 +96,7 @@ MAX_IN_FLIGHT = 256
 ENDED, TIME_LIMIT, OUT_OF_BUFFER = 0, 1, 2
 
 
-@kernel
+@uncounted_kernel
 def mission_kernel(
     mem,
     K,

@@ -120,12 +120,14 @@ def take_of(chan, q, d, now):
     if newest < 0:
         return -1, 0
     kept = q.shape[1] - 1  # the taken one's row: the last, free since the queue is shorter
-    q[d, kept] = q[d, newest]
+    for j in range(q.shape[2]):  # element by element: the compiled mission allocates nothing
+        q[d, kept, j] = q[d, newest, j]
     w = 0
     for r in range(n):
         if q[d, r, Q_ARRIVAL] > now:
             if w != r:
-                q[d, w] = q[d, r]
+                for j in range(q.shape[2]):
+                    q[d, w, j] = q[d, r, j]
             w += 1
     c[C_N] = w
     if newest_seq <= c[C_LAST]:
