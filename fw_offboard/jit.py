@@ -147,12 +147,18 @@ def kernel_values(numbers: object) -> tuple[float, ...]:
     return tuple(getattr(numbers, name) for name in names)
 
 
+def _compiled(fn: F, *, counted: bool, **options: Any) -> F:
+    # _nrt (numba's reference counting) always stated: numba otherwise hands a caller's down
+    # to the kernels it compiles for it, and a kernel compiled from an uncounted_kernel would
+    # lose its counts (and keep that, cached, for every later caller). numba's type stubs do
+    # not list that option, hence njit as Any.
+    njit: Any = numba.njit
+    return cast(F, njit(cache=True, nogil=True, _nrt=counted, **options)(fn))
+
+
 def kernel(fn: F) -> F:
     """Compile ``fn`` in nopython mode, cached on disk for these sources (module notes)."""
-    # _nrt stated: numba otherwise hands a caller's reference counting down to the kernels it
-    # compiles for it, and one compiled from an uncounted_kernel would lose its counts (and
-    # keep that, cached, for every later caller).
-    return cast(F, numba.njit(cache=True, nogil=True, _nrt=True)(fn))
+    return _compiled(fn, counted=True)
 
 
 def inlined_kernel(fn: F) -> F:
@@ -169,7 +175,7 @@ def inlined_kernel(fn: F) -> F:
     per source tree; the single flight's kernels, called from Python, compile as before.
     Called from Python, an inlined kernel is an ordinary one.
     """
-    return cast(F, numba.njit(cache=True, nogil=True, inline="always", _nrt=True)(fn))
+    return _compiled(fn, counted=True, inline="always")
 
 
 def uncounted_kernel(fn: F) -> F:
@@ -187,7 +193,7 @@ def uncounted_kernel(fn: F) -> F:
     is written element by element. Inlined kernels compile into it uncounted; the kernels it
     calls keep their own counts (:func:`kernel`).
     """
-    return cast(F, numba.njit(cache=True, nogil=True, _nrt=False)(fn))
+    return _compiled(fn, counted=False)
 
 
 @kernel
