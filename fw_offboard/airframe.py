@@ -10,7 +10,7 @@ import math
 from dataclasses import fields, replace
 
 from fw_offboard.config import Airframe, Environment, Estimate, Truth
-from fw_offboard.jit import kernel, py_max, py_pow
+from fw_offboard.jit import kernel, py_max
 
 #: Below this airspeed the angle of attack is taken as the pitch (no flow direction).
 V_EPS_MPS = 1e-3
@@ -212,7 +212,8 @@ def trim_alpha_rad(airspeed_mps: float, lift_n: float, af: Airframe, env: Enviro
 @kernel
 def trim_alpha_of(airspeed: float, lift_n: float, k: float, cl0: float, cla: float) -> float:
     """:func:`trim_alpha_rad` with K = rho S / 2 and the lift curve unpacked (a kernel)."""
-    qs = k * py_pow(py_max(airspeed, 1.0), 2.0)
+    v = py_max(airspeed, 1.0)
+    qs = k * (v * v)
     return (lift_n / qs - cl0) / cla
 
 

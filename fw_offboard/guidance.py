@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 from fw_offboard.airframe import lift_drag_with, stall_alphas, trim_alpha_of
 from fw_offboard.config import Airframe, Environment, Reference
-from fw_offboard.jit import kernel, kernel_values, py_max, py_min, py_pow
+from fw_offboard.jit import kernel, kernel_values, py_max, py_min
 from fw_offboard.law import law_constants
 from fw_offboard.state import VehicleState, measured_updraft_of
 
@@ -315,7 +315,8 @@ def lift_scale_update(scale, tau_s, max_scale, airspeed, alpha, climb, rate, dt_
     v = airspeed
     if v < 1.0:
         return scale
-    cos_g = math.sqrt(py_max(1.0 - py_pow(climb / v, 2.0), 0.5))
+    sin_g = climb / v
+    cos_g = math.sqrt(py_max(1.0 - sin_g * sin_g, 0.5))
     lift_n = lift_drag_with(v, alpha, A)[0]
     raw = lift_n / (A[7] * A[8] * cos_g)
     raw = py_min(py_max(raw, 1.0 / max_scale), max_scale)

@@ -25,11 +25,9 @@ digest directories unused for a week are removed.
 
 from __future__ import annotations
 
-import ctypes
 import dataclasses
 import hashlib
 import importlib.util
-import operator
 import os
 import shutil
 import sys
@@ -207,27 +205,3 @@ def py_max(a: float, b: float) -> float:
 def py_min(a: float, b: float) -> float:
     """Python's ``min(a, b)`` of two floats, in a kernel: ``a`` unless ``b`` is less."""
     return b if b < a else a
-
-
-def _pow_symbol() -> str:
-    try:
-        ctypes.CDLL(None).powf64  # noqa: B018  # glibc 2.27 and later
-    except (AttributeError, OSError):
-        return "pow"
-    return "powf64"
-
-
-#: CPython's ``x ** y`` of floats in a kernel: libm's pow, called by a name LLVM does not
-#: know (glibc's alias ``powf64``), so ``pow(x, 2.0)`` is not folded into ``x * x``, which
-#: differs from libm's pow in the last bit for about 1 argument in 1,300. Where the alias
-#: is missing (not glibc) it is ``pow``, and such a square may differ in that last bit.
-py_pow: Callable[[float, float], float] = (
-    operator.pow  # NUMBA_DISABLE_JIT=1: the kernels run as Python, and so does this
-    if numba.config.DISABLE_JIT  # type: ignore[attr-defined]
-    else cast(
-        Callable[[float, float], float],
-        numba.types.ExternalFunction(
-            _pow_symbol(), numba.types.float64(numba.types.float64, numba.types.float64)
-        ),
-    )
-)

@@ -11,7 +11,7 @@ import math
 from dataclasses import dataclass, replace
 
 from fw_offboard.config import Reference as ReferenceConfig
-from fw_offboard.jit import kernel, py_max, py_min, py_pow
+from fw_offboard.jit import kernel, py_max, py_min
 
 
 @dataclass(frozen=True, slots=True)
@@ -104,7 +104,7 @@ def pitch_sample(pitch_d, q_d, omega, zeta, pitch_cmd):
 @kernel
 def pitch_advance(pitch_d, q_d, q_d_dot, dt_s):
     """:meth:`PitchReference.advance` over scalars: (theta_d, q_d) after ``dt_s`` (a kernel)."""
-    return pitch_d + q_d * dt_s + 0.5 * q_d_dot * py_pow(dt_s, 2.0), q_d + q_d_dot * dt_s
+    return pitch_d + q_d * dt_s + 0.5 * q_d_dot * (dt_s * dt_s), q_d + q_d_dot * dt_s
 
 
 def gaussian_pitch(speed: SpeedSample, theta_lim_rad: float, c: float, d: float) -> PitchSample:
@@ -122,7 +122,8 @@ def gaussian_pitch(speed: SpeedSample, theta_lim_rad: float, c: float, d: float)
 @kernel
 def gaussian_of(v, vd, vdd, theta_lim_rad, c, d):
     """:func:`gaussian_pitch` over scalars (a kernel)."""
-    theta = theta_lim_rad * math.exp(-0.5 * py_pow(v - c, 2.0) / (d * d))
+    dv = v - c
+    theta = theta_lim_rad * math.exp(-0.5 * (dv * dv) / (d * d))
     g = -(v - c) / (d * d)
     q = theta * g * vd
     qdot = q * g * vd + theta * (-1.0 / (d * d)) * vd * vd + theta * g * vdd
