@@ -19,6 +19,8 @@ from fw_offboard.jit import kernel
 _BISECT_ITERATIONS = 40
 #: Largest tilt of the relative flow on the runway from a vertical gust, rad.
 GROUND_FLOW_TILT_MAX_RAD = 0.15
+_SIN_TILT_MAX = math.sin(GROUND_FLOW_TILT_MAX_RAD)
+_COS_TILT_MAX = math.cos(GROUND_FLOW_TILT_MAX_RAD)
 #: An airborne state this far below the runway counts as contact (numerical guard).
 _CONTACT_TOL_M = 1e-9
 
@@ -176,10 +178,17 @@ def _ground_aero(V, th, hw, up, P):
         return abs(va), th, lift, drag, lift, -drag
     # The flow tilt is bounded on the runway: past it the wing is outside the lift and drag
     # model's range (a flat plate there pushes straight down, into the runway).
-    ga = min(max(math.atan2(-up, va), -GROUND_FLOW_TILT_MAX_RAD), GROUND_FLOW_TILT_MAX_RAD)
-    v = va / math.cos(ga)
+    ga = math.atan2(-up, va)
+    if ga > GROUND_FLOW_TILT_MAX_RAD:
+        ga, sg, cg = GROUND_FLOW_TILT_MAX_RAD, _SIN_TILT_MAX, _COS_TILT_MAX
+        v = va / cg
+    elif ga < -GROUND_FLOW_TILT_MAX_RAD:
+        ga, sg, cg = -GROUND_FLOW_TILT_MAX_RAD, -_SIN_TILT_MAX, _COS_TILT_MAX
+        v = va / cg
+    else:  # the tilt's sine and cosine straight from the relative flow (va > 0 here)
+        v = math.sqrt(va * va + up * up)
+        sg, cg = -up / v, va / v
     lift, drag = lift_drag_with(v, th - ga, P)
-    sg, cg = math.sin(ga), math.cos(ga)
     return v, th - ga, lift, drag, lift * cg - drag * sg, -lift * sg - drag * cg
 
 
