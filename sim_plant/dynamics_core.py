@@ -42,57 +42,6 @@ def _tau(tau_in, has_elev, elev, v, alpha, q, P):
 
 
 @kernel
-def _hypot(a, b):
-    """CPython's ``math.hypot`` of two floats, bit for bit (a correctly rounded norm: scaled
-    by a power of two, squares and sum in double-double, one differential correction); the
-    libm hypot numba would call differs from it in the last bit about once in 200."""
-    a, b = abs(a), abs(b)
-    mx = max(a, b)
-    if math.isinf(mx):
-        return mx
-    if math.isnan(a) or math.isnan(b):
-        return math.nan
-    if mx == 0.0:
-        return mx
-    tiny = 1.0
-    if math.frexp(mx)[1] < -1023:  # deep subnormal: normal first, as CPython does
-        tiny = 2.2250738585072014e-308
-        a, b, mx = a / tiny, b / tiny, mx / tiny
-    scale = math.ldexp(1.0, -math.frexp(mx)[1])
-    csum, frac1, frac2 = 1.0, 0.0, 0.0
-    for x in (a * scale, b * scale):
-        hi, lo = _dl_mul(x, x)
-        s = csum + hi
-        frac2 += (csum - s) + hi
-        csum = s
-        frac1 += lo
-    h = math.sqrt(csum - 1.0 + (frac1 + frac2))
-    hi, lo = _dl_mul(-h, h)
-    s = csum + hi
-    frac2 += (csum - s) + hi
-    csum = s
-    frac1 += lo
-    x = csum - 1.0 + (frac1 + frac2)
-    h += x / (2.0 * h)
-    return tiny * (h / scale)
-
-
-@kernel
-def _dl_mul(x, y):
-    """x y as an exact sum hi + lo (Dekker, Veltkamp splitting)."""
-    t = x * 134217729.0
-    xh = t - (t - x)
-    xl = x - xh
-    t = y * 134217729.0
-    yh = t - (t - y)
-    yl = y - yh
-    p = xh * yh
-    q = xh * yl + xl * yh
-    z = p + q
-    return z, p - z + q + xl * yl
-
-
-@kernel
 def _air_body(u, w, th, hw, up):
     """The air-relative velocity in body axes (ground velocity minus the wind's)."""
     st, ct = math.sin(th), math.cos(th)
@@ -102,7 +51,7 @@ def _air_body(u, w, th, hw, up):
 @kernel
 def _air_relative(u, w, th, hw, up):
     ua, wa = _air_body(u, w, th, hw, up)
-    v = _hypot(ua, wa)
+    v = math.sqrt(ua * ua + wa * wa)  # the norm _air_deriv takes (an airspeed: no overflow)
     return v, (math.atan2(wa, ua) if v > V_EPS_MPS else th)
 
 
