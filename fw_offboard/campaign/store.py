@@ -88,6 +88,8 @@ class PartStore:
     def __init__(self, out: Path) -> None:
         self.out = Path(out)
         self.parts = self.out / PARTS
+        # the parts this store wrote, with their rows: the merge need not read them back
+        self._written: dict[Path, list[dict[str, Any]]] = {}
 
     def add(self, rows: list[dict[str, Any]]) -> Path:
         """Store one finished batch durably (named by its first run).
@@ -101,6 +103,7 @@ class PartStore:
         first = min(int(r["run"]) for r in rows)
         path = self.parts / f"runs-{first:09d}-{len(rows):06d}.parquet"
         write_table_atomic(rows_table(rows), path)
+        self._written[path] = list(rows)
         return path
 
     def _part_files(self) -> list[Path]:
@@ -110,7 +113,8 @@ class PartStore:
         """Every stored row, sorted by run index (a run stored twice counts once)."""
         by_run: dict[int, dict[str, Any]] = {}
         for path in self._part_files():
-            for r in pq.read_table(path).to_pylist():
+            part = self._written.get(path)
+            for r in part if part is not None else pq.read_table(path).to_pylist():
                 by_run.setdefault(int(r["run"]), r)
         return [by_run[k] for k in sorted(by_run)]
 
