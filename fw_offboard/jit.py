@@ -189,7 +189,9 @@ def uncounted_kernel(fn: F) -> F:
     the arithmetic is unchanged, and so are the numbers. Such a kernel cannot allocate or
     return an array (numba says "NRT required but not enabled" when it compiles), so a copy
     is written element by element. Inlined kernels compile into it uncounted; the kernels it
-    calls keep their own counts (:func:`kernel`).
+    calls keep their own counts (:func:`kernel`). Given generators, it is called from a
+    :func:`kernel`, not from Python: numba's unboxing of a generator takes a reference that
+    only a counted kernel's wrapper gives back, and each call would keep its generators alive.
     """
     return _compiled(fn, counted=False)
 

@@ -10,9 +10,11 @@ and kept setpoints), outages at a time and at events, the attitude setpoint mode
 stepped several times per control period.
 """
 
+import gc
 from dataclasses import replace
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from fw_offboard.campaign.batches import figures, summary_row
@@ -95,3 +97,22 @@ def test_the_compiled_mission_is_the_single_flight_with_latencies_of_many_steps(
     cfg = replace(cfg, sensors=replace(cfg.sensors, latency_s=0.5))
     cfg = replace(cfg, sim=replace(cfg.sim, physics_dt_s=0.005))
     _same(cfg)
+
+
+def _live_generators() -> int:
+    gc.collect()
+    return sum(isinstance(o, np.random.Generator) for o in gc.get_objects())
+
+
+def test_the_compiled_mission_keeps_no_run_s_generators_alive():
+    # turbulence, sensor noise and a faulty link: each run builds its own generators, and a
+    # campaign worker flies thousands of runs (an uncounted kernel called straight from
+    # Python kept a reference to each generator it was given)
+    cfg = _cfg("link-loss-10", 1)
+    env = replace(cfg.environment, turbulence="dryden", w20_mps=2.0)
+    cfg = replace(cfg, environment=env, sensors=replace(cfg.sensors, noise_scale=1.0))
+    fly_compiled(cfg)
+    before = _live_generators()
+    for _ in range(4):
+        fly_compiled(cfg)
+    assert _live_generators() == before

@@ -35,7 +35,7 @@ from fw_offboard.config import Config
 from fw_offboard.controller_core import controller_step
 from fw_offboard.controller_phase import controller_done, controller_start
 from fw_offboard.controller_tables import Mem, abort_words, new_memory, tables
-from fw_offboard.jit import uncounted_kernel
+from fw_offboard.jit import kernel, uncounted_kernel
 from fw_offboard.links.embedded import EmbeddedLink, kept_loops
 from fw_offboard.links.embedded_core import (
     D_SIZE,
@@ -97,7 +97,7 @@ ENDED, TIME_LIMIT, OUT_OF_BUFFER = 0, 1, 2
 
 
 @uncounted_kernel
-def mission_kernel(
+def mission_body(
     mem,
     K,
     A,
@@ -126,23 +126,8 @@ def mission_kernel(
     run_acc,
     last,
 ):
-    """Fly one mission, from the first measurement to its end, as the runner flies
-    ``with_faults(EmbeddedLink(cfg), cfg)``.
-
-    ``mem`` is the controller's memory (empty), ``K`` ... ``chk`` its tables; ``P`` the
-    plant's constants; ``T`` (physics dt s, physics dt us, substeps, max time us, target
-    altitude m); ``S`` the sensor errors (active, noisy, latency us, six sigmas); ``E`` the
-    kept-setpoint loops (attitude mode, attitude and rate time constants, rate limits up and
-    down, tau limit); ``F`` the link faults (on, loss, burst, P(bad), P(good), latency,
-    jitter, outage us, watch code, at us, height, rotation speed); ``W`` the wind (its
-    gust's and Dryden filters' state are in ``pl``); ``rng_turb``, ``rng_sensors`` and
-    ``rngs_link`` the generators the single flight draws from (turbulence; sensor noise; the
-    link's six streams), drawn from in its order; ``stall_a`` the truth's stall angles;
-    ``pl`` ... ``kept`` the plant host's (:mod:`~fw_offboard.links.embedded_core`), the
-    measurement's and the link's state. Fills ``contacts``, ``acc``
-    (:attr:`~fw_offboard.summary.SummaryBuilder.acc`), ``run_acc`` and ``last`` (the last
-    state given to the controller); returns ``ENDED``, ``TIME_LIMIT`` or ``OUT_OF_BUFFER``.
-    """
+    """:func:`mission_kernel`'s body, compiled without reference counts
+    (:func:`~fw_offboard.jit.uncounted_kernel`)."""
     faulty = F[0] > 0.0
     ok, st = measure_of(pl, S, delayed, rng_sensors)
     if not ok:
@@ -252,6 +237,63 @@ def mission_kernel(
                 st = (m[0], m[1], m[2], m[3], m[4], m[5], m[6], m[7], m[8], m[9], m[10])
         else:
             st = got
+
+
+@kernel
+def mission_kernel(
+    mem,
+    K,
+    A,
+    G,
+    R,
+    L,
+    chk,
+    P,
+    T,
+    S,
+    E,
+    F,
+    W,
+    rng_turb,
+    rng_sensors,
+    rngs_link,
+    stall_a,
+    pl,
+    delayed,
+    chan,
+    q,
+    lk,
+    kept,
+    contacts,
+    acc,
+    run_acc,
+    last,
+):
+    """Fly one mission, from the first measurement to its end, as the runner flies
+    ``with_faults(EmbeddedLink(cfg), cfg)``.
+
+    ``mem`` is the controller's memory (empty), ``K`` ... ``chk`` its tables; ``P`` the
+    plant's constants; ``T`` (physics dt s, physics dt us, substeps, max time us, target
+    altitude m); ``S`` the sensor errors (active, noisy, latency us, six sigmas); ``E`` the
+    kept-setpoint loops (attitude mode, attitude and rate time constants, rate limits up and
+    down, tau limit); ``F`` the link faults (on, loss, burst, P(bad), P(good), latency,
+    jitter, outage us, watch code, at us, height, rotation speed); ``W`` the wind (its
+    gust's and Dryden filters' state are in ``pl``); ``rng_turb``, ``rng_sensors`` and
+    ``rngs_link`` the generators the single flight draws from (turbulence; sensor noise; the
+    link's six streams), drawn from in its order; ``stall_a`` the truth's stall angles;
+    ``pl`` ... ``kept`` the plant host's (:mod:`~fw_offboard.links.embedded_core`), the
+    measurement's and the link's state. Fills ``contacts``, ``acc``
+    (:attr:`~fw_offboard.summary.SummaryBuilder.acc`), ``run_acc`` and ``last`` (the last
+    state given to the controller); returns ``ENDED``, ``TIME_LIMIT`` or ``OUT_OF_BUFFER``.
+
+    Compiled with reference counts, around :func:`mission_body`: numba's unboxing of each
+    generator takes a reference that only a counted kernel's wrapper gives back, so an
+    uncounted kernel called from Python would keep every run's generators alive.
+    """
+    return mission_body(
+        mem, K, A, G, R, L, chk, P, T, S, E, F, W, rng_turb, rng_sensors, rngs_link, stall_a,
+        pl, delayed, chan, q, lk, kept, contacts, acc, run_acc, last,
+    )  # fmt: skip
 
 
 #: Stand-ins for the generators of sensors without noise and of a link without faults: the
