@@ -240,60 +240,30 @@ def mission_body(
 
 
 @kernel
-def mission_kernel(
-    mem,
-    K,
-    A,
-    G,
-    R,
-    L,
-    chk,
-    P,
-    T,
-    S,
-    E,
-    F,
-    W,
-    rng_turb,
-    rng_sensors,
-    rngs_link,
-    stall_a,
-    pl,
-    delayed,
-    chan,
-    q,
-    lk,
-    kept,
-    contacts,
-    acc,
-    run_acc,
-    last,
-):
+def mission_kernel(*args):  # type: ignore[no-untyped-def]
     """Fly one mission, from the first measurement to its end, as the runner flies
     ``with_faults(EmbeddedLink(cfg), cfg)``.
 
-    ``mem`` is the controller's memory (empty), ``K`` ... ``chk`` its tables; ``P`` the
-    plant's constants; ``T`` (physics dt s, physics dt us, substeps, max time us, target
-    altitude m); ``S`` the sensor errors (active, noisy, latency us, six sigmas); ``E`` the
-    kept-setpoint loops (attitude mode, attitude and rate time constants, rate limits up and
-    down, tau limit); ``F`` the link faults (on, loss, burst, P(bad), P(good), latency,
-    jitter, outage us, watch code, at us, height, rotation speed); ``W`` the wind (its
-    gust's and Dryden filters' state are in ``pl``); ``rng_turb``, ``rng_sensors`` and
-    ``rngs_link`` the generators the single flight draws from (turbulence; sensor noise; the
-    link's six streams), drawn from in its order; ``stall_a`` the truth's stall angles;
-    ``pl`` ... ``kept`` the plant host's (:mod:`~fw_offboard.links.embedded_core`), the
-    measurement's and the link's state. Fills ``contacts``, ``acc``
-    (:attr:`~fw_offboard.summary.SummaryBuilder.acc`), ``run_acc`` and ``last`` (the last
-    state given to the controller); returns ``ENDED``, ``TIME_LIMIT`` or ``OUT_OF_BUFFER``.
+    ``args`` are :func:`mission_body`'s, in its order: ``mem`` is the controller's memory
+    (empty), ``K`` ... ``chk`` its tables; ``P`` the plant's constants; ``T`` (physics dt s,
+    physics dt us, substeps, max time us, target altitude m); ``S`` the sensor errors
+    (active, noisy, latency us, six sigmas); ``E`` the kept-setpoint loops (attitude mode,
+    attitude and rate time constants, rate limits up and down, tau limit); ``F`` the link
+    faults (on, loss, burst, P(bad), P(good), latency, jitter, outage us, watch code, at us,
+    height, rotation speed); ``W`` the wind (its gust's and Dryden filters' state are in
+    ``pl``); ``rng_turb``, ``rng_sensors`` and ``rngs_link`` the generators the single
+    flight draws from (turbulence; sensor noise; the link's six streams), drawn from in its
+    order; ``stall_a`` the truth's stall angles; ``pl`` ... ``kept`` the plant host's
+    (:mod:`~fw_offboard.links.embedded_core`), the measurement's and the link's state. Fills
+    ``contacts``, ``acc`` (:attr:`~fw_offboard.summary.SummaryBuilder.acc`), ``run_acc`` and
+    ``last`` (the last state given to the controller); returns ``ENDED``, ``TIME_LIMIT`` or
+    ``OUT_OF_BUFFER``.
 
     Compiled with reference counts, around :func:`mission_body`: numba's unboxing of each
     generator takes a reference that only a counted kernel's wrapper gives back, so an
     uncounted kernel called from Python would keep every run's generators alive.
     """
-    return mission_body(
-        mem, K, A, G, R, L, chk, P, T, S, E, F, W, rng_turb, rng_sensors, rngs_link, stall_a,
-        pl, delayed, chan, q, lk, kept, contacts, acc, run_acc, last,
-    )  # fmt: skip
+    return mission_body(*args)
 
 
 #: Stand-ins for the generators of sensors without noise and of a link without faults: the
