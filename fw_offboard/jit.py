@@ -28,6 +28,7 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import importlib.util
+import inspect
 import os
 import shutil
 import sys
@@ -194,6 +195,48 @@ def uncounted_kernel(fn: F) -> F:
     only a counted kernel's wrapper gives back, and each call would keep its generators alive.
     """
     return _compiled(fn, counted=False)
+
+
+class OneSignature:
+    """A kernel called from Python with arguments whose types never change: numba types
+    them on the first call only.
+
+    numba's dispatcher types a call's arguments in C while each has a fingerprint (numbers,
+    tuples of them, arrays). A generator has none, and then every argument is typed in
+    Python: for the compiled mission's 27 arguments (three of them generators) that took
+    about 0.5 ms a call, an eighth of a run. After the first call this calls the compiled
+    function that the dispatcher chose (its entry point, ``get_overload``), which unboxes
+    the arguments as that signature's types. So it is only for a caller that builds every
+    argument the same way each time (numpy arrays of one dtype and number of dimensions,
+    tuples of one length, floats where floats were): numba does not check an array's dtype
+    when it unboxes one. A tuple of another length, or a string for a number, raises numba's
+    own ``TypeError`` or ``ValueError``. With ``NUMBA_DISABLE_JIT=1`` the kernel is a Python
+    function and is called as one.
+
+    Parameters
+    ----------
+    fn
+        A kernel (a numba dispatcher) taking ``*args`` or named arguments.
+    """
+
+    def __init__(self, fn: Callable[..., Any]) -> None:
+        self._fn = fn
+        self._entry: Callable[..., Any] | None = None
+        py_func = getattr(fn, "py_func", fn)
+        self._packed = any(  # a kernel of *args takes them as one tuple
+            p.kind is p.VAR_POSITIONAL for p in inspect.signature(py_func).parameters.values()
+        )
+
+    def __call__(self, *args: Any) -> Any:
+        """Call the kernel (through numba's dispatch the first time)."""
+        if self._entry is not None:
+            return self._entry(args) if self._packed else self._entry(*args)
+        result = self._fn(*args)
+        fn: Any = self._fn
+        signatures = getattr(fn, "signatures", [])
+        if len(signatures) == 1:
+            self._entry = fn.get_overload(signatures[0])
+        return result
 
 
 @kernel

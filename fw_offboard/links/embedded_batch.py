@@ -35,7 +35,7 @@ from fw_offboard.config import Config
 from fw_offboard.controller_core import controller_step
 from fw_offboard.controller_phase import controller_done, controller_start
 from fw_offboard.controller_tables import Mem, abort_words, new_memory, tables
-from fw_offboard.jit import kernel, uncounted_kernel
+from fw_offboard.jit import OneSignature, kernel, uncounted_kernel
 from fw_offboard.links.embedded import EmbeddedLink, kept_loops
 from fw_offboard.links.embedded_core import (
     D_SIZE,
@@ -266,6 +266,11 @@ def mission_kernel(*args):  # type: ignore[no-untyped-def]
     return mission_body(*args)
 
 
+#: :func:`mission_kernel` as :func:`fly_compiled` calls it: it builds each argument the same
+#: way every run, so numba types them once per process (:class:`~fw_offboard.jit.OneSignature`).
+_MISSION = OneSignature(mission_kernel)
+
+
 #: Stand-ins for the generators of sensors without noise and of a link without faults: the
 #: kernel draws from those only when they are on (``S[1]``, ``F[0]``), and building the
 #: seven a run would cost more than a tenth of a millisecond. The equality tests fly both.
@@ -299,7 +304,7 @@ def fly_compiled(cfg: Config, *, clock: Callable[[], float] = time.perf_counter)
     last = np.zeros(11)
     timing = (dt_s, float(round(dt_s * 1e6)), float(n_sub), sc.max_time_s * 1e6, sc.target_alt_m)
     S, F = sensor_numbers(cfg), fault_numbers(cfg)
-    code = mission_kernel(
+    code = _MISSION(
         mem,
         t.konst,
         t.law_airframe,
