@@ -203,15 +203,16 @@ class OneSignature:
 
     numba's dispatcher types a call's arguments in C while each has a fingerprint (numbers,
     tuples of them, arrays). A generator has none, and then every argument is typed in
-    Python: for the compiled mission's 27 arguments (three of them generators) that took
+    Python: for the compiled mission's 27 arguments (eight generators among them) that took
     about 0.5 ms a call, an eighth of a run. After the first call this calls the compiled
     function that the dispatcher chose (its entry point, ``get_overload``), which unboxes
     the arguments as that signature's types. So it is only for a caller that builds every
     argument the same way each time (numpy arrays of one dtype and number of dimensions,
-    tuples of one length, floats where floats were): numba does not check an array's dtype
-    when it unboxes one. A tuple of another length, or a string for a number, raises numba's
-    own ``TypeError`` or ``ValueError``. With ``NUMBA_DISABLE_JIT=1`` the kernel is a Python
-    function and is called as one.
+    tuples of one length, floats where floats were): numba checks neither an array's dtype
+    nor its number of dimensions when it unboxes one, and reads its memory as the first
+    call's. A tuple of another length, or a string for a number, raises a ``ValueError`` or
+    ``TypeError``.
+    With ``NUMBA_DISABLE_JIT=1`` the kernel is a Python function and is called as one.
 
     Parameters
     ----------
