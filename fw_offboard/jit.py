@@ -211,8 +211,8 @@ class OneSignature:
     tuples of one length, floats where floats were): numba checks neither an array's dtype
     nor its number of dimensions when it unboxes one, and reads its memory as the first
     call's. A tuple of another length, or a string for a number, raises a ``ValueError`` or
-    ``TypeError``.
-    With ``NUMBA_DISABLE_JIT=1`` the kernel is a Python function and is called as one.
+    ``TypeError``. With ``NUMBA_DISABLE_JIT=1`` the kernel is a Python function and is
+    called as one.
 
     Parameters
     ----------
