@@ -8,6 +8,9 @@ import pytest
 
 from fw_offboard.jit import OneSignature
 
+#: NUMBA_DISABLE_JIT=1: the kernels are Python functions, with no dispatcher to go around.
+_COMPILED = not numba.config.DISABLE_JIT  # type: ignore[attr-defined]
+
 
 @numba.njit
 def _fill(rng, scale, out):
@@ -34,9 +37,11 @@ def test_calls_after_the_first_give_the_kernel_s_numbers(kernel):
         assert call(np.random.default_rng(seed), (2.0, 1.0), out) == 5
         want = 2.0 * np.random.default_rng(seed).standard_normal(5) + 1.0
         assert out.tolist() == want.tolist()  # numba's generator draws numpy's numbers
-    assert len(kernel.signatures) == 1
+    if _COMPILED:
+        assert len(kernel.signatures) == 1
 
 
+@pytest.mark.skipif(not _COMPILED, reason="numba's dispatch only")
 def test_later_calls_are_not_typed_again():
     # through the dispatcher a 3-tuple would compile a second signature; the entry point of
     # the first one refuses it
