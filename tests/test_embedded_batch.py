@@ -17,12 +17,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+import fw_offboard.links.embedded_batch as embedded_batch
 from fw_offboard.campaign.batches import figures, summary_row
 from fw_offboard.campaign.draws import run_config
 from fw_offboard.campaign.spec import base_config, read_spec
 from fw_offboard.config import Config
 from fw_offboard.links.embedded import EmbeddedLink
-from fw_offboard.links.embedded_batch import fly_compiled
+from fw_offboard.links.embedded_batch import fly_compiled, fly_compiled_all
 from fw_offboard.links.faults import with_faults
 from fw_offboard.runner import run
 
@@ -116,3 +117,28 @@ def test_the_compiled_mission_keeps_no_run_s_generators_alive():
     for _ in range(4):
         fly_compiled(cfg)
     assert _live_generators() == before
+
+
+def _figures(r):
+    return (r.steps, r.completed, r.reason, summary_row(figures(r.summary)), r.summary.verdict)
+
+
+def test_a_batch_in_passes_flies_each_run_as_it_flies_alone():
+    cfgs = [_cfg("mismatch", 0), _cfg("sensors-typical-40ms", 0), _cfg("link-burst-20", 2)]
+    cfgs.append(cfgs[0])  # the same run twice in one batch: nothing carried over
+    alone = [_figures(fly_compiled(c)) for c in cfgs]
+    assert [_figures(r) for r in fly_compiled_all(cfgs)] == alone
+    assert alone[0] != alone[1]
+
+
+def test_a_run_past_the_kernel_s_buffers_is_flown_by_the_single_flight(monkeypatch):
+    # 40 ms of sensor latency needs three rows of the ring at a 20 ms physics step
+    cfgs = [_cfg("mismatch", 0), _cfg("sensors-typical-40ms", 0)]
+    want = [_figures(run(c, with_faults(EmbeddedLink(c), c))) for c in cfgs]
+    flown = []
+    monkeypatch.setattr(embedded_batch, "MAX_DELAYED", 2)
+    monkeypatch.setattr(
+        embedded_batch, "run", lambda cfg, link, clock: flown.append(cfg) or run(cfg, link)
+    )
+    assert [_figures(r) for r in fly_compiled_all(cfgs)] == want
+    assert flown == [cfgs[1]]

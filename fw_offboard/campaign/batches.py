@@ -1,4 +1,5 @@
-"""A batch of runs, flown one after the other.
+"""A batch of runs, flown in passes (every run's inputs, then every run's flight, then every
+run's summary).
 
 One run is :func:`~fw_offboard.links.embedded_batch.fly_compiled`: the flight
 ``fw-offboard sim`` flies, ``runner.run(cfg, with_faults(EmbeddedLink(cfg), cfg))`` (sensor
@@ -77,6 +78,20 @@ def summary_row(fig: dict[str, Any]) -> dict[str, Any]:
     return {k: _cell(v) for k, v in fig.items() if k not in WALL_CLOCK_FIGURES and k != "verdict"}
 
 
+def _row(
+    spec: CampaignSpec, k: int, values: dict[str, Any], result: Any
+) -> tuple[dict[str, Any], float]:
+    """Run k's row (its seed, its dispersed values, its verdict and figures) and wall time."""
+    fig = figures(result.summary)
+    if fig.get("end_reason") == "interrupted":
+        raise InterruptedRun(f"run {k} interrupted")
+    row: dict[str, Any] = {"run": k, "seed": run_seed(spec.seed, k)}
+    row.update(values)
+    row["verdict"] = verdict_of(fig)
+    row.update(summary_row(fig))
+    return row, float(fig.get("wall_time_s") or 0.0)
+
+
 def fly_run(spec: CampaignSpec, k: int, base: Any = None) -> tuple[dict[str, Any], float]:
     """Fly run k; return its row and its wall time in seconds.
 
@@ -92,19 +107,15 @@ def fly_run(spec: CampaignSpec, k: int, base: Any = None) -> tuple[dict[str, Any
     from fw_offboard.links.embedded_batch import fly_compiled
 
     cfg, values = run_config(spec, k, base)
-    result = fly_compiled(cfg)  # the single flight's loop, compiled: the same summary
-    fig = figures(result.summary)
-    if fig.get("end_reason") == "interrupted":
-        raise InterruptedRun(f"run {k} interrupted")
-    row: dict[str, Any] = {"run": k, "seed": run_seed(spec.seed, k)}
-    row.update(values)
-    row["verdict"] = verdict_of(fig)
-    row.update(summary_row(fig))
-    return row, float(fig.get("wall_time_s") or 0.0)
+    return _row(spec, k, values, fly_compiled(cfg))  # the single flight's loop, compiled
 
 
 def fly_batch(spec: CampaignSpec, runs: Sequence[int]) -> tuple[list[dict[str, Any]], float]:
-    """Fly the runs of one batch in order; return their rows and their summed wall time.
+    """Fly the runs of one batch; return their rows, in order, and their summed wall time.
+
+    The runs are flown by :func:`~fw_offboard.links.embedded_batch.fly_compiled_all`, in
+    passes (every run's inputs, then its kernel, then its summary): the same rows as
+    :func:`fly_run` one run after another.
 
     Parameters
     ----------
@@ -118,10 +129,14 @@ def fly_batch(spec: CampaignSpec, runs: Sequence[int]) -> tuple[list[dict[str, A
     InterruptedRun
         A run was cut short by a signal (the batch is lost, not recorded).
     """
+    from fw_offboard.links.embedded_batch import fly_compiled_all
+
     base = base_config(spec)
+    drawn = [run_config(spec, k, base) for k in runs]
+    results = fly_compiled_all([cfg for cfg, _ in drawn])
     rows, wall = [], 0.0
-    for k in runs:
-        row, w = fly_run(spec, k, base)
+    for k, (_cfg, values), result in zip(runs, drawn, results, strict=True):
+        row, w = _row(spec, k, values, result)
         rows.append(row)
         wall += w
     return rows, wall

@@ -26,7 +26,8 @@ contact events, a latency buffer past :data:`MAX_DELAYED`, more messages in flig
 from __future__ import annotations
 
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -277,6 +278,72 @@ _MISSION = OneSignature(mission_kernel)
 _NEVER_DRAWN = tuple(np.random.default_rng(0) for _ in range(6))
 
 
+class _Prepared(NamedTuple):
+    """A run made ready for :func:`mission_kernel`: its config, the kernel's arguments up to
+    the plant host's state (``head``), and the arrays it fills that the judging reads."""
+
+    cfg: Config
+    head: tuple[Any, ...]
+    mem: np.ndarray
+    summary: SummaryBuilder
+    run_acc: np.ndarray
+    last: np.ndarray
+
+
+def _prepare(cfg: Config) -> _Prepared:
+    """The run's inputs, as the single flight builds them (its generators seeded alike)."""
+    env, sc, sim = cfg.environment, cfg.scenario, cfg.sim
+    af = truth_of(cfg.airframe, cfg.truth)
+    n_sub = sim.substeps
+    dt_s = sim.control_dt_s / n_sub
+    P = plant_constants(af, env)
+    pl, W, rng_turb = new_host(cfg, P)
+    t = tables(cfg, estimate_of(cfg.airframe, cfg.estimate), env)
+    mem = new_memory()
+    timing = (dt_s, float(round(dt_s * 1e6)), float(n_sub), sc.max_time_s * 1e6, sc.target_alt_m)
+    S, F = sensor_numbers(cfg), fault_numbers(cfg)
+    head = (
+        mem,
+        t.konst,
+        t.law_airframe,
+        t.gains,
+        t.path,
+        t.limits,
+        t.check,
+        P,
+        timing,
+        S,
+        kept_loops(cfg),
+        F,
+        W,
+        rng_turb,
+        np.random.default_rng(cfg.sensors.seed) if S[1] > 0.0 else _NEVER_DRAWN[0],
+        link_generators(cfg) if F[0] > 0.0 else _NEVER_DRAWN,
+        stall_alpha_rad(af),
+        pl,
+    )
+    return _Prepared(cfg, head, mem, SummaryBuilder(cfg), np.zeros(RA_SIZE), np.zeros(11))
+
+
+def _fly(p: _Prepared) -> tuple[int, np.ndarray]:
+    """Fly a prepared run: :func:`mission_kernel`'s code and the contact events it kept (the
+    buffers only the kernel reads are made here and dropped after it)."""
+    contacts = np.zeros((MAX_CONTACTS, 6))
+    code = _MISSION(
+        *p.head,
+        np.zeros((MAX_DELAYED, D_SIZE)),
+        new_channels(),
+        np.zeros((2, MAX_IN_FLIGHT, Q_MSG + 11)),
+        np.zeros(LK_SIZE),
+        np.zeros(CMD_SIZE),
+        contacts,
+        p.summary.acc,
+        p.run_acc,
+        p.last,
+    )
+    return int(code), contacts[: int(p.run_acc[RA_N_CONTACTS])].copy()
+
+
 def fly_compiled(cfg: Config, *, clock: Callable[[], float] = time.perf_counter) -> RunResult:
     """Fly ``cfg`` as ``runner.run(cfg, with_faults(EmbeddedLink(cfg), cfg))`` does,
     compiled (module notes).
@@ -288,54 +355,46 @@ def fly_compiled(cfg: Config, *, clock: Callable[[], float] = time.perf_counter)
     clock
         Wall clock in seconds, for the reported wall time only.
     """
-    wall0 = clock()
-    env, sc, sim = cfg.environment, cfg.scenario, cfg.sim
-    af = truth_of(cfg.airframe, cfg.truth)
-    n_sub = sim.substeps
-    dt_s = sim.control_dt_s / n_sub
-    P = plant_constants(af, env)
-    pl, W, rng_turb = new_host(cfg, P)
-    E = kept_loops(cfg)
-    t = tables(cfg, estimate_of(cfg.airframe, cfg.estimate), env)
-    mem = new_memory()
-    summary = SummaryBuilder(cfg)
-    run_acc = np.zeros(RA_SIZE)
-    contacts = np.zeros((MAX_CONTACTS, 6))
-    last = np.zeros(11)
-    timing = (dt_s, float(round(dt_s * 1e6)), float(n_sub), sc.max_time_s * 1e6, sc.target_alt_m)
-    S, F = sensor_numbers(cfg), fault_numbers(cfg)
-    code = _MISSION(
-        mem,
-        t.konst,
-        t.law_airframe,
-        t.gains,
-        t.path,
-        t.limits,
-        t.check,
-        P,
-        timing,
-        S,
-        E,
-        F,
-        W,
-        rng_turb,
-        np.random.default_rng(cfg.sensors.seed) if S[1] > 0.0 else _NEVER_DRAWN[0],
-        link_generators(cfg) if F[0] > 0.0 else _NEVER_DRAWN,
-        stall_alpha_rad(af),
-        pl,
-        np.zeros((MAX_DELAYED, D_SIZE)),
-        new_channels(),
-        np.zeros((2, MAX_IN_FLIGHT, Q_MSG + 11)),
-        np.zeros(LK_SIZE),
-        np.zeros(CMD_SIZE),
-        contacts,
-        summary.acc,
-        run_acc,
-        last,
-    )
-    if code == OUT_OF_BUFFER:  # past this engine's buffers: the single flight
-        return run(cfg, with_faults(EmbeddedLink(cfg), cfg), clock=clock)
-    return _judge(cfg, mem, summary, run_acc, contacts, last, code, clock() - wall0)
+    return fly_compiled_all([cfg], clock=clock)[0]
+
+
+def fly_compiled_all(
+    cfgs: Sequence[Config], *, clock: Callable[[], float] = time.perf_counter
+) -> list[RunResult]:
+    """Fly each of ``cfgs`` as :func:`fly_compiled` does, in three passes: every run's
+    inputs, then every run's kernel, then every run judged.
+
+    The same flights and results as one run after another (each run is its own: its
+    generators, arrays and summary). In passes, the Python of a batch's runs is not each
+    run's alone between two kernels, which leave the caches cold: about 15 % less time a run
+    on this project's 2-core test machine (``docs/campaigns.md``).
+
+    Parameters
+    ----------
+    cfgs
+        The runs' configurations.
+    clock
+        Wall clock in seconds, for the reported wall times only (each run's: its inputs and
+        its kernel, as :func:`fly_compiled` reports it).
+    """
+    wall = [0.0] * len(cfgs)
+    prepared = []
+    for i, cfg in enumerate(cfgs):
+        t0 = clock()
+        prepared.append(_prepare(cfg))
+        wall[i] += clock() - t0
+    flown = []
+    for i, p in enumerate(prepared):
+        t0 = clock()
+        flown.append(_fly(p))
+        wall[i] += clock() - t0
+    results = []
+    for i, (p, (code, contacts)) in enumerate(zip(prepared, flown, strict=True)):
+        if code == OUT_OF_BUFFER:  # past this engine's buffers: the single flight
+            results.append(run(p.cfg, with_faults(EmbeddedLink(p.cfg), p.cfg), clock=clock))
+            continue
+        results.append(_judge(p.cfg, p.mem, p.summary, p.run_acc, contacts, p.last, code, wall[i]))
+    return results
 
 
 def _judge(
@@ -348,10 +407,11 @@ def _judge(
     code: int,
     wall_s: float,
 ) -> RunResult:
-    """The run judged as the runner judges it, from what :func:`mission_kernel` kept."""
+    """The run judged as the runner judges it, from what :func:`mission_kernel` kept
+    (``contacts``: its contact events)."""
     summary.contacts = [
         ContactEvent(EVENT_KINDS[int(c[0])], int(c[1]), *(float(v) for v in c[2:]))
-        for c in contacts[: int(run_acc[RA_N_CONTACTS])]
+        for c in contacts
     ]
     if summary.acc[Acc.HAS_T]:
         x, alt, gs, climb, u, pitch, q, airspeed, alpha = (float(v) for v in last[1:10])
