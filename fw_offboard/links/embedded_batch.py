@@ -15,6 +15,8 @@ plant side's kernels are in :mod:`fw_offboard.links.embedded_core`. Python build
 and the run's random generators (seeded as the single flight seeds them; the kernel draws
 from them in the single flight's order, and numba's generators give numpy's numbers, bit for
 bit), and judges the result with :class:`~fw_offboard.summary.SummaryBuilder`.
+:func:`fly_compiled_all` flies many runs so, in passes (all inputs, all kernels, all
+judging), which is how a campaign's batch flies them.
 
 What it flies: the embedded plant with its rate-driven pitch (no elevator), which is what
 campaigns fly. A run that outgrows the kernel's buffers (more than :data:`MAX_CONTACTS`
