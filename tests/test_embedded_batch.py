@@ -123,10 +123,12 @@ def _figures(r):
     return (r.steps, r.completed, r.reason, summary_row(figures(r.summary)), r.summary.verdict)
 
 
-def test_a_batch_in_passes_flies_each_run_as_it_flies_alone():
+@pytest.mark.parametrize("pass_runs", [embedded_batch.PASS_RUNS, 3])
+def test_a_batch_in_passes_flies_each_run_as_it_flies_alone(monkeypatch, pass_runs):
     cfgs = [_cfg("mismatch", 0), _cfg("sensors-typical-40ms", 0), _cfg("link-burst-20", 2)]
     cfgs.append(cfgs[0])  # the same run twice in one batch: nothing carried over
     alone = [_figures(fly_compiled(c)) for c in cfgs]
+    monkeypatch.setattr(embedded_batch, "PASS_RUNS", pass_runs)  # 3: two passes, 3 + 1
     assert [_figures(r) for r in fly_compiled_all(cfgs)] == alone
     assert alone[0] != alone[1]
 

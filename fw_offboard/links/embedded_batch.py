@@ -15,7 +15,7 @@ plant side's kernels are in :mod:`fw_offboard.links.embedded_core`. Python build
 and the run's random generators (seeded as the single flight seeds them; the kernel draws
 from them in the single flight's order, and numba's generators give numpy's numbers, bit for
 bit), and judges the result with :class:`~fw_offboard.summary.SummaryBuilder`.
-:func:`fly_compiled_all` flies many runs so, in passes (all inputs, all kernels, all
+:func:`fly_compiled_all` flies many runs so, in passes (their inputs, their kernels, their
 judging), which is how a campaign's batch flies them.
 
 What it flies: the embedded plant with its rate-driven pitch (no elevator), which is what
@@ -360,11 +360,16 @@ def fly_compiled(cfg: Config, *, clock: Callable[[], float] = time.perf_counter)
     return fly_compiled_all([cfg], clock=clock)[0]
 
 
+#: Runs a pass of :func:`fly_compiled_all` takes at a time: enough for its Python to stay
+#: warm, few enough that a batch of any size holds only this many runs' inputs (~7 KiB each).
+PASS_RUNS = 64
+
+
 def fly_compiled_all(
     cfgs: Sequence[Config], *, clock: Callable[[], float] = time.perf_counter
 ) -> list[RunResult]:
-    """Fly each of ``cfgs`` as :func:`fly_compiled` does, in three passes: every run's
-    inputs, then every run's kernel, then every run judged.
+    """Fly each of ``cfgs`` as :func:`fly_compiled` does, in passes over up to
+    :data:`PASS_RUNS` runs at a time: their inputs, then their kernels, then their judging.
 
     The same flights and results as one run after another (each run is its own: its
     generators, arrays and summary). In passes, the Python of a batch's runs is not each
@@ -379,6 +384,14 @@ def fly_compiled_all(
         Wall clock in seconds, for the reported wall times only (each run's: its inputs and
         its kernel, as :func:`fly_compiled` reports it).
     """
+    results: list[RunResult] = []
+    for first in range(0, len(cfgs), PASS_RUNS):
+        results.extend(_passes(cfgs[first : first + PASS_RUNS], clock))
+    return results
+
+
+def _passes(cfgs: Sequence[Config], clock: Callable[[], float]) -> list[RunResult]:
+    """:func:`fly_compiled_all` over one pass's runs."""
     wall = [0.0] * len(cfgs)
     prepared = []
     for i, cfg in enumerate(cfgs):
