@@ -128,11 +128,9 @@ def _ground_aero(V, th, hw, up, P):
     # The flow tilt is bounded on the runway: past it the wing is outside the lift and drag
     # model's range (a flat plate there pushes straight down, into the runway).
     ga = math.atan2(-up, va)
-    if ga > GROUND_FLOW_TILT_MAX_RAD:
-        ga, sg, cg = GROUND_FLOW_TILT_MAX_RAD, _SIN_TILT_MAX, _COS_TILT_MAX
-        v = va / cg
-    elif ga < -GROUND_FLOW_TILT_MAX_RAD:
-        ga, sg, cg = -GROUND_FLOW_TILT_MAX_RAD, -_SIN_TILT_MAX, _COS_TILT_MAX
+    if abs(ga) > GROUND_FLOW_TILT_MAX_RAD:  # at the bound: its sine and cosine are constants
+        side = math.copysign(1.0, ga)
+        ga, sg, cg = side * GROUND_FLOW_TILT_MAX_RAD, side * _SIN_TILT_MAX, _COS_TILT_MAX
         v = va / cg
     else:  # the tilt's sine and cosine straight from the relative flow (va > 0 here)
         v = math.sqrt(va * va + up * up)

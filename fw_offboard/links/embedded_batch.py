@@ -29,7 +29,8 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable, Sequence
-from typing import Any, NamedTuple
+from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -280,16 +281,21 @@ _MISSION = OneSignature(mission_kernel)
 _NEVER_DRAWN = tuple(np.random.default_rng(0) for _ in range(6))
 
 
-class _Prepared(NamedTuple):
+@dataclass(frozen=True, slots=True)
+class _Prepared:
     """A run made ready for :func:`mission_kernel`: its config, the kernel's arguments up to
     the plant host's state (``head``), and the arrays it fills that the judging reads."""
 
     cfg: Config
     head: tuple[Any, ...]
-    mem: np.ndarray
     summary: SummaryBuilder
     run_acc: np.ndarray
     last: np.ndarray
+
+    @property
+    def mem(self) -> np.ndarray:
+        """The controller's memory (the kernel's first argument)."""
+        return self.head[0]  # type: ignore[no-any-return]
 
 
 def _prepare(cfg: Config) -> _Prepared:
@@ -324,7 +330,7 @@ def _prepare(cfg: Config) -> _Prepared:
         stall_alpha_rad(af),
         pl,
     )
-    return _Prepared(cfg, head, mem, SummaryBuilder(cfg), np.zeros(RA_SIZE), np.zeros(11))
+    return _Prepared(cfg, head, SummaryBuilder(cfg), np.zeros(RA_SIZE), np.zeros(11))
 
 
 def _fly(p: _Prepared) -> tuple[int, np.ndarray]:
@@ -408,22 +414,14 @@ def _passes(cfgs: Sequence[Config], clock: Callable[[], float]) -> list[RunResul
         if code == OUT_OF_BUFFER:  # past this engine's buffers: the single flight
             results.append(run(p.cfg, with_faults(EmbeddedLink(p.cfg), p.cfg), clock=clock))
             continue
-        results.append(_judge(p.cfg, p.mem, p.summary, p.run_acc, contacts, p.last, code, wall[i]))
+        results.append(_judge(p, contacts, code, wall[i]))
     return results
 
 
-def _judge(
-    cfg: Config,
-    mem: np.ndarray,
-    summary: SummaryBuilder,
-    run_acc: np.ndarray,
-    contacts: np.ndarray,
-    last: np.ndarray,
-    code: int,
-    wall_s: float,
-) -> RunResult:
+def _judge(p: _Prepared, contacts: np.ndarray, code: int, wall_s: float) -> RunResult:
     """The run judged as the runner judges it, from what :func:`mission_kernel` kept
     (``contacts``: its contact events)."""
+    cfg, mem, summary, run_acc, last = p.cfg, p.mem, p.summary, p.run_acc, p.last
     summary.contacts = [
         ContactEvent(EVENT_KINDS[int(c[0])], int(c[1]), *(float(v) for v in c[2:]))
         for c in contacts

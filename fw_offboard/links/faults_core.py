@@ -105,6 +105,14 @@ def offer_of(chan, q, d, now, msg, outage, F, u_loss, u_burst, jitter_s):
 
 
 @inlined_kernel
+def _move_row(q, d, dst, src):
+    """Queue row ``src`` of direction ``d`` copied onto row ``dst``, element by element (a
+    slice copy allocates, and the compiled mission allocates nothing)."""
+    for j in range(q.shape[2]):
+        q[d, dst, j] = q[d, src, j]
+
+
+@inlined_kernel
 def take_of(chan, q, d, now):
     """The newest message of direction ``d`` arrived by ``now`` and newer than the last one
     taken: (its queue row, moved to the end, or -1; how many arrived messages were dropped as
@@ -120,14 +128,12 @@ def take_of(chan, q, d, now):
     if newest < 0:
         return -1, 0
     kept = q.shape[1] - 1  # the taken one's row: the last, free since the queue is shorter
-    for j in range(q.shape[2]):  # element by element: the compiled mission allocates nothing
-        q[d, kept, j] = q[d, newest, j]
+    _move_row(q, d, kept, newest)
     w = 0
     for r in range(n):
         if q[d, r, Q_ARRIVAL] > now:
             if w != r:
-                for j in range(q.shape[2]):
-                    q[d, w, j] = q[d, r, j]
+                _move_row(q, d, w, r)
             w += 1
     c[C_N] = w
     if newest_seq <= c[C_LAST]:
