@@ -16,6 +16,20 @@ from fw_offboard.jit import kernel, py_max
 V_EPS_MPS = 1e-3
 
 
+@kernel
+def flow_angle_of(y: float, x: float) -> float:
+    """``atan2(y, x)``, as ``atan(y / x)`` where ``x > 0`` (a kernel).
+
+    The plant takes an angle of the flow (its angle of attack, the runway's flow tilt) four
+    or five times a physics step, and glibc's ``atan2`` costs about twice ``atan`` and a
+    division. For ``x > 0`` the two differ by at most an ulp or so (the quotient's rounding;
+    ``docs/model.md``).
+    """
+    if x > 0.0:
+        return math.atan(y / x)
+    return math.atan2(y, x)
+
+
 def aspect_ratio(af: Airframe) -> float:
     """Wing aspect ratio b^2 / S."""
     return af.span_m * af.span_m / af.wing_area_m2

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import math
 
-from fw_offboard.airframe import V_EPS_MPS, elevator_pitch_accel, lift_drag_with
+from fw_offboard.airframe import V_EPS_MPS, elevator_pitch_accel, flow_angle_of, lift_drag_with
 from fw_offboard.jit import kernel
 
 _BISECT_ITERATIONS = 40
@@ -52,7 +52,7 @@ def _air_body(u, w, th, hw, up):
 def _air_relative(u, w, th, hw, up):
     ua, wa = _air_body(u, w, th, hw, up)
     v = math.sqrt(ua * ua + wa * wa)  # the norm _air_deriv takes (an airspeed: no overflow)
-    return v, (math.atan2(wa, ua) if v > V_EPS_MPS else th)
+    return v, (flow_angle_of(wa, ua) if v > V_EPS_MPS else th)
 
 
 @kernel
@@ -65,7 +65,7 @@ def _air_deriv(y, T, tau_in, has_elev, elev, hw, up, qg, P):
         ua, wa = _air_body(u, w, th, hw, up)
     v = math.sqrt(ua * ua + wa * wa)
     if v > V_EPS_MPS:  # sin and cos of alpha straight from the air-relative velocity
-        a, sa, ca = math.atan2(wa, ua), wa / v, ua / v
+        a, sa, ca = flow_angle_of(wa, ua), wa / v, ua / v
     else:
         a, sa, ca = th, st, ct
     lift, drag = lift_drag_with(v, a, P)
@@ -127,7 +127,7 @@ def _ground_aero(V, th, hw, up, P):
         return abs(va), th, lift, drag, lift, -drag
     # The flow tilt is bounded on the runway: past it the wing is outside the lift and drag
     # model's range (a flat plate there pushes straight down, into the runway).
-    ga = math.atan2(-up, va)
+    ga = flow_angle_of(-up, va)
     if abs(ga) > GROUND_FLOW_TILT_MAX_RAD:  # at the bound: its sine and cosine are constants
         side = math.copysign(1.0, ga)
         ga, sg, cg = side * GROUND_FLOW_TILT_MAX_RAD, side * _SIN_TILT_MAX, _COS_TILT_MAX

@@ -114,3 +114,20 @@ def test_no_chatter_while_rolling():
     s = PlantState(0.0, 0.0, 3.0, 0.0, 0.0, 0.0, True)
     _, events = fly(s, PlantInputs(8.0, 0.0), 2.0)
     assert not [e for e in events if e.kind in ("liftoff", "touchdown")]
+
+
+def test_the_flow_angle_is_atan2_to_within_an_ulp_in_front_and_exactly_behind():
+    import random
+
+    from fw_offboard.airframe import flow_angle_of
+
+    rng = random.Random(7)
+    for _ in range(20_000):
+        x = rng.choice((rng.uniform(1e-6, 1.0), rng.uniform(1.0, 60.0)))
+        y = rng.uniform(-30.0, 30.0)
+        want = math.atan2(y, x)
+        assert abs(flow_angle_of(y, x) - want) <= 2.0 * math.ulp(want)
+        # a flow from behind (or straight across): atan2 itself, every quadrant's sign kept
+        assert flow_angle_of(y, -x) == math.atan2(y, -x)
+    assert flow_angle_of(1.0, 0.0) == math.atan2(1.0, 0.0)
+    assert flow_angle_of(-0.0, -1.0) == math.atan2(-0.0, -1.0)
