@@ -16,6 +16,7 @@ import operator
 import tomllib
 import types
 import typing
+from collections.abc import Collection
 from dataclasses import fields, is_dataclass, replace
 from pathlib import Path
 from typing import Any, Literal
@@ -139,13 +140,27 @@ _RANGED = tuple(
 )
 
 
-def validate(cfg: Config) -> Config:
-    """Check every value of ``cfg``; return it unchanged or raise :class:`ConfigError`."""
+def validate(cfg: Config, sections: Collection[str] | None = None) -> Config:
+    """Check every value of ``cfg``; return it unchanged or raise :class:`ConfigError`.
+
+    Parameters
+    ----------
+    cfg
+        The config.
+    sections
+        Only these sections' own values are checked (finite, in range), for a config made
+        from a checked one by changing these sections (a campaign's run); the checks across
+        sections are always made. ``None``: every section.
+    """
     for section_name, sub in _named_values(cfg):
+        if sections is not None and section_name not in sections:
+            continue
         for name, value in _named_values(sub):
             if isinstance(value, float) and not math.isfinite(value):
                 raise ConfigError(f"{section_name}.{name}: must be finite, got {value}")
     for section_name, name, rule, ok in _RANGED:
+        if sections is not None and section_name not in sections:
+            continue
         value = getattr(getattr(cfg, section_name), name)
         if value is not None and not ok(value):
             raise ConfigError(f"{section_name}.{name}: {rule}, got {value}")

@@ -17,7 +17,7 @@ from dataclasses import dataclass, fields
 import numpy as np
 
 from fw_offboard.airframe import estimate_of, stall_alpha_rad, stall_speed_mps, truth_of
-from fw_offboard.config import Config
+from fw_offboard.config import Airframe, Config
 from fw_offboard.records import ContactEvent, LawRecord, PlantRecord
 from fw_offboard.state import VehicleState
 from fw_offboard.summary_observe import (
@@ -245,9 +245,11 @@ class SummaryBuilder:
     Truth (the plant record) is used where the link has it; otherwise the measured state.
     """
 
-    def __init__(self, cfg: Config) -> None:
+    def __init__(self, cfg: Config, truth: Airframe | None = None) -> None:
+        """``truth``: the plant's airframe, ``truth_of(cfg.airframe, cfg.truth)``, when the
+        caller has it already."""
         self.cfg = cfg
-        self.truth = truth_of(cfg.airframe, cfg.truth)
+        self.truth = truth if truth is not None else truth_of(cfg.airframe, cfg.truth)
         self._stall_a = stall_alpha_rad(self.truth)
         self._target_alt_m = cfg.scenario.target_alt_m
         #: The running figures (:class:`Acc`), which :func:`observe_of` keeps.

@@ -55,3 +55,23 @@ def test_bad_toml_file(tmp_path):
         load_config(f)
     with pytest.raises(ConfigError, match="cannot read"):
         load_config(tmp_path / "missing.toml")
+
+
+def test_validate_checks_only_the_sections_asked_and_always_across_them():
+    from dataclasses import replace
+
+    from fw_offboard.config import Config, validate
+
+    bad_mass = replace(Config(), truth=replace(Config().truth, mass_kg=float("nan")))
+    with pytest.raises(ConfigError, match="truth.mass_kg: must be finite"):
+        validate(bad_mass, sections={"truth"})
+    assert validate(bad_mass, sections={"law"}) is bad_mass  # a campaign's base is checked
+    with pytest.raises(ConfigError, match="truth.mass_kg"):
+        validate(bad_mass)
+    negative = replace(Config(), truth=replace(Config().truth, mass_kg=-1.0))
+    with pytest.raises(ConfigError, match="truth.mass_kg: must be > 0"):
+        validate(negative, sections={"truth"})
+    law = Config().law
+    crossed = replace(Config(), law=replace(law, sat_M=law.sat_L))  # across: M > L
+    with pytest.raises(ConfigError, match="law.sat_M: must be > law.sat_L"):
+        validate(crossed, sections={"truth"})

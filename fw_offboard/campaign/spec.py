@@ -276,7 +276,8 @@ def with_values(base: Config, values: dict[str, Any]) -> Config:
     Parameters
     ----------
     base
-        The campaign's base config.
+        The campaign's base config (checked: only the sections ``values`` changes are
+        checked again, with the checks across sections).
     values
         Dotted config key -> value, e.g. ``{"truth.mass_kg": 2.7}``.
     """
@@ -287,7 +288,7 @@ def with_values(base: Config, values: dict[str, Any]) -> Config:
         for part in parents:
             node = node.setdefault(part, {})
         node[leaf] = value
-    return validate(apply_overrides(base, nested))
+    return validate(apply_overrides(base, nested), sections=nested.keys())  # base: checked
 
 
 def _check_configs(spec: CampaignSpec) -> None:

@@ -305,7 +305,7 @@ def _prepare(cfg: Config) -> _Prepared:
     n_sub = sim.substeps
     dt_s = sim.control_dt_s / n_sub
     P = plant_constants(af, env)
-    pl, W, rng_turb = new_host(cfg, P)
+    pl, W, rng_turb = new_host(cfg, P, af)
     t = tables(cfg, estimate_of(cfg.airframe, cfg.estimate), env)
     mem = new_memory()
     timing = (dt_s, float(round(dt_s * 1e6)), float(n_sub), sc.max_time_s * 1e6, sc.target_alt_m)
@@ -330,7 +330,7 @@ def _prepare(cfg: Config) -> _Prepared:
         stall_alpha_rad(af),
         pl,
     )
-    return _Prepared(cfg, head, SummaryBuilder(cfg), np.zeros(RA_SIZE), np.zeros(11))
+    return _Prepared(cfg, head, SummaryBuilder(cfg, af), np.zeros(RA_SIZE), np.zeros(11))
 
 
 def _fly(p: _Prepared) -> tuple[int, np.ndarray]:

@@ -13,8 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from fw_offboard.airframe import truth_of
-from fw_offboard.config import Config
+from fw_offboard.config import Airframe, Config
 from fw_offboard.jit import inlined_kernel
 from fw_offboard.links.embedded import kept_tau_of
 from sim_plant.dynamics_core import advance_kernel, forces_kernel
@@ -185,13 +184,13 @@ def sensor_numbers(cfg: Config) -> tuple[float, ...]:
 
 
 def new_host(
-    cfg: Config, P: tuple[float, ...]
+    cfg: Config, P: tuple[float, ...], af: Airframe
 ) -> tuple[np.ndarray, tuple[float, ...], np.random.Generator]:
     """The plant host at the run's start: its state array (``pl``), the wind's numbers
     (``W``) and the turbulence generator, with the draws WindField makes at its start
-    already made (the filters' first state); ``P`` the plant's constants."""
+    already made (the filters' first state); ``P`` the plant's constants, ``af`` its
+    airframe (``truth_of(cfg.airframe, cfg.truth)``)."""
     env = cfg.environment
-    af = truth_of(cfg.airframe, cfg.truth)
     p0 = initial_plant_state(cfg)
     pl = np.zeros(H_SIZE)
     pl[:6] = (p0.x_m, p0.alt_m, p0.u_mps, p0.w_mps, p0.pitch_rad, p0.q_radps)
