@@ -6,6 +6,12 @@ in this process (the scalar loop), before the campaign and again after it. Repor
 aggregate x real time, peak memory (this process and the worker processes,
 ``resource.getrusage``), the per-core ratio to the scalar loop (against both samples
 together, and against each), and with ``--scaling`` the same for N = 1, 100, 1000.
+Last, the campaign's engine alone against the scalar loop, paired (``--paired`` rounds): in
+each round this process flies a few missions by the scalar loop, then a batch of the same
+and later missions by the engine (``fly_batch``, as a worker does, without the pool, the
+parquet parts or the report), so both are timed in the same seconds; the ratio of their
+simulated seconds per CPU second, its median over the rounds, is free of this machine's
+drift from minute to minute, which the campaign against samples before and after is not.
 
 The campaign flies these missions through the compiled mission
 (``fw_offboard.links.embedded_batch``: no sensor errors, no link faults here); the scalar
@@ -20,11 +26,13 @@ from __future__ import annotations
 
 import argparse
 import resource
+import statistics
 import sys
 import tempfile
 import time
 from pathlib import Path
 
+from fw_offboard.campaign.batches import fly_batch
 from fw_offboard.campaign.draws import run_config
 from fw_offboard.campaign.driver import Execution, run_campaign
 from fw_offboard.campaign.executors import default_workers
@@ -77,6 +85,29 @@ def scalar(n: int) -> dict[str, float]:
     return {"n": n, "wall_s": wall, "runs_per_s": n / wall, "x_real_time": sim / wall}
 
 
+def paired(rounds: int, scalar_runs: int = 4, engine_runs: int = 80) -> list[float]:
+    """Per round, the engine's simulated seconds per CPU second over the scalar loop's, on
+    the same missions (the engine's batch starts where the scalar loop's sample does)."""
+    spec = parse_spec(SPEC, n=rounds * engine_runs)
+    base = base_config(spec)
+    fly_batch(spec, range(1))  # not timed: loads the engine's kernel in this process
+    ratios = []
+    for r in range(rounds):
+        first = r * engine_runs
+        t0 = time.process_time()
+        sim_s = 0.0
+        for k in range(first, first + scalar_runs):
+            cfg, _ = run_config(spec, k, base)
+            sim_s += run(cfg, EmbeddedLink(cfg)).summary.sim_time_s
+        cpu_s = time.process_time() - t0
+        t0 = time.process_time()
+        rows, _wall = fly_batch(spec, range(first, first + engine_runs))
+        cpu_e = time.process_time() - t0
+        sim_e = sum(float(row["sim_time_s"]) for row in rows)
+        ratios.append((sim_e / cpu_e) / (sim_s / cpu_s))
+    return ratios
+
+
 def _line(label: str, r: dict[str, float]) -> str:
     return (
         f"  {label:<26} N={r['n']:<6.0f} {r['wall_s']:8.2f} s  {r['runs_per_s']:7.2f} runs/s  "
@@ -90,7 +121,12 @@ def main() -> int:
     ap.add_argument("--workers", type=int, default=default_workers())
     ap.add_argument("--sample", type=int, default=10, help="missions of the scalar loop")
     ap.add_argument("--scaling", action="store_true", help="also N = 1, 100, 1000, 10000")
+    ap.add_argument(
+        "--paired", type=int, default=10, help="rounds of the paired engine ratio (0: none)"
+    )
     args = ap.parse_args()
+    if args.n < 1 or args.sample < 1 or args.workers < 1 or args.paired < 0:
+        ap.error("--n, --sample and --workers must be >= 1, --paired >= 0")
     print(f"dispersed demo missions, {args.workers} worker processes")
     # not timed: a first run in a fresh checkout compiles the numba kernels (cached on disk)
     t0 = time.perf_counter()
@@ -122,6 +158,13 @@ def main() -> int:
         f"(issue 10 asks <= {TARGET_S:.0f} s, >= 8000x real time in aggregate)"
     )
     print(f"  peak memory: this process {me:.0f} MB, largest worker {kids:.0f} MB (<= 2 GB)")
+    if args.paired:
+        ratios = sorted(paired(args.paired))
+        print(
+            f"  the engine alone vs the scalar loop, paired, one core each: "
+            f"{statistics.median(ratios):.2f}x median of {len(ratios)} rounds "
+            f"({ratios[0]:.2f}x-{ratios[-1]:.2f}x)"
+        )
     return 0
 
 
