@@ -10,16 +10,18 @@ Last, the campaign's engine alone against the scalar loop, paired (``--paired`` 
 each round this process flies a few missions by the scalar loop, then a batch of the same
 and later missions by the engine (``fly_batch``, as a worker does, without the pool, the
 parquet parts or the report), so both are timed in the same seconds; the ratio of their
-simulated seconds per CPU second, its median over the rounds, is free of this machine's
-drift from minute to minute, which the campaign against samples before and after is not.
+simulated seconds per CPU second, its median over the rounds, is not tilted by a swing of
+this machine's speed between the samples and the campaign, as the ratio above can be. (The
+ratio itself differs between the machine's fast and slow minutes: the scalar loop's Python
+slows more than the engine.)
 
 The campaign flies these missions through the compiled mission
 (``fw_offboard.links.embedded_batch``: no sensor errors, no link faults here); the scalar
 loop is the single flight, ``runner.run(cfg, EmbeddedLink(cfg))``, whose summary the
 compiled mission equals bit for bit.
 
-Run: ``python benchmarks/bench_campaign.py [--n 200] [--workers K] [--scaling]``
-(``--scaling``: N = 1, 100, 1000 and 10,000 as well).
+Run: ``python benchmarks/bench_campaign.py [--n 200] [--workers K] [--scaling] [--paired R]``
+(``--scaling``: N = 1, 100, 1000 and 10,000 as well; ``--paired 0``: no paired rounds).
 """
 
 from __future__ import annotations
