@@ -28,9 +28,6 @@ import sys
 import time
 from pathlib import Path
 
-#: The physics step of the benchmark's missions (``sim.physics_dt_s``'s default), s.
-PHYSICS_DT_S = 0.02
-
 
 def serve(tree: Path) -> int:
     """Worker: fly the next N missions of the checkout ``tree`` for each line ``N`` read;
@@ -39,9 +36,10 @@ def serve(tree: Path) -> int:
     from bench_campaign import SPEC  # the checkout's own benchmark missions
 
     from fw_offboard.campaign.batches import fly_batch
-    from fw_offboard.campaign.spec import parse_spec
+    from fw_offboard.campaign.spec import base_config, parse_spec
 
     spec = parse_spec(SPEC, n=10**7)
+    dt_s = base_config(spec).sim.physics_dt_s  # the missions' physics step
     fly_batch(spec, range(2))  # compiles, or loads from numba's cache
     print("ready", flush=True)
     k = 0
@@ -51,7 +49,7 @@ def serve(tree: Path) -> int:
         rows, _wall = fly_batch(spec, range(k, k + n))
         cpu = time.process_time() - t0
         k += n
-        steps = sum(float(r["sim_time_s"]) for r in rows) / PHYSICS_DT_S
+        steps = sum(float(r["sim_time_s"]) for r in rows) / dt_s
         print(f"{cpu} {steps}", flush=True)
     return 0
 

@@ -38,7 +38,8 @@ from fw_offboard.campaign.batches import fly_batch
 from fw_offboard.campaign.draws import run_config
 from fw_offboard.campaign.driver import Execution, run_campaign
 from fw_offboard.campaign.executors import default_workers
-from fw_offboard.campaign.spec import base_config, parse_spec
+from fw_offboard.campaign.spec import CampaignSpec, base_config, parse_spec
+from fw_offboard.config import Config
 from fw_offboard.links.embedded import EmbeddedLink
 from fw_offboard.runner import run
 
@@ -73,16 +74,22 @@ def campaign(n: int, workers: int, tmp: Path) -> dict[str, float]:
     return {"n": n, "wall_s": wall, "runs_per_s": n / wall, "x_real_time": sim / wall}
 
 
+def _single_flights(spec: CampaignSpec, base: Config, runs: range) -> float:
+    """Fly ``runs`` one by one in this process, by the single flight (the runner loop over
+    the embedded link); their simulated seconds."""
+    sim = 0.0
+    for k in runs:
+        cfg, _ = run_config(spec, k, base)
+        sim += run(cfg, EmbeddedLink(cfg)).summary.sim_time_s
+    return sim
+
+
 def scalar(n: int) -> dict[str, float]:
     """The first ``n`` of the same missions flown one by one in this process, by the single
     flight (the runner loop over the embedded link)."""
     spec = parse_spec(SPEC, n=n)
-    base = base_config(spec)
     t0 = time.perf_counter()
-    sim = 0.0
-    for k in range(n):
-        cfg, _ = run_config(spec, k, base)
-        sim += run(cfg, EmbeddedLink(cfg)).summary.sim_time_s
+    sim = _single_flights(spec, base_config(spec), range(n))
     wall = time.perf_counter() - t0
     return {"n": n, "wall_s": wall, "runs_per_s": n / wall, "x_real_time": sim / wall}
 
@@ -97,10 +104,7 @@ def paired(rounds: int, scalar_runs: int = 4, engine_runs: int = 80) -> list[flo
     for r in range(rounds):
         first = r * engine_runs
         t0 = time.process_time()
-        sim_s = 0.0
-        for k in range(first, first + scalar_runs):
-            cfg, _ = run_config(spec, k, base)
-            sim_s += run(cfg, EmbeddedLink(cfg)).summary.sim_time_s
+        sim_s = _single_flights(spec, base, range(first, first + scalar_runs))
         cpu_s = time.process_time() - t0
         t0 = time.process_time()
         rows, _wall = fly_batch(spec, range(first, first + engine_runs))

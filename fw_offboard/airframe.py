@@ -22,8 +22,8 @@ def flow_angle_of(y: float, x: float) -> float:
 
     The plant takes an angle of the flow (its angle of attack, the runway's flow tilt) four
     or five times a physics step, and glibc's ``atan2`` costs about twice ``atan`` and a
-    division. For ``x > 0`` the two differ by at most an ulp or so (the quotient's rounding;
-    ``docs/model.md``).
+    division. For ``x > 0`` the two agree to within two ulps (the quotient's rounding;
+    ``docs/model.md``, ``tests/test_dynamics.py``).
     """
     if x > 0.0:
         return math.atan(y / x)
